@@ -1,0 +1,5 @@
+//! Sensitivity analyses: local (derivatives at one point) and global (variance-based and
+//! screening methods over distributions). Pure: no I/O, no printing.
+
+pub mod local;
+pub mod global;

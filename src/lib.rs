@@ -1,0 +1,12 @@
+//! grouser: design studies of wheeled rovers on deformable soil.
+//!
+//! The crate is layered (see `ARCHITECTURE.md`): `params` (the parameter registry),
+//! `model` (terramechanics models and test functions, pure), `sampling` (distributions and
+//! designs, pure and seeded), `analysis` (local and global sensitivity, pure), `study`
+//! (study files: the only module that knows TOML), `runner` (parallel deterministic
+//! evaluation, checkpoints, shards), `output` (Parquet: the only module that knows polars).
+
+pub mod model;
+pub mod params;
+pub mod analysis;
+pub mod sampling;

@@ -1,0 +1,2 @@
+//! grouser binary.
+fn main() {}

@@ -1,0 +1,116 @@
+//! Models: the `Model` trait every evaluable model implements (terramechanics models and
+//! analytic test functions), the typed invalid-result error, and output descriptions.
+//!
+//! Models are pure: no I/O, no threads, no printing. A model evaluates one parameter vector
+//! (in its registry's order) into a vector of outputs, or explains why the point is outside
+//! the model's domain.
+
+pub mod paper;
+pub mod quadrature;
+pub mod testfns;
+
+use crate::params::{Registry, column_name};
+use num_dual::Dual64;
+
+/// One scalar output of a model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OutputSpec {
+    /// Stable key (`p`, `F_n`).
+    pub key: &'static str,
+    /// SI unit, `"1"` when dimensionless.
+    pub unit: &'static str,
+    /// What it is.
+    pub description: &'static str,
+}
+
+impl OutputSpec {
+    /// Column name carrying the unit (`p_m`, `F_n_N`).
+    pub fn column(&self) -> String {
+        column_name(self.key, self.unit)
+    }
+}
+
+/// Why a point cannot be evaluated. Never a panic, never a silent NaN.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Invalid {
+    /// A parameter, or a combination of parameters, is outside the model's domain.
+    #[error("{key} = {value} is outside the model's domain: {requirement}")]
+    Domain {
+        key: &'static str,
+        value: f64,
+        requirement: String,
+    },
+    /// The model produced a non-finite output.
+    #[error("output `{output}` is not finite ({value})")]
+    NonFinite { output: &'static str, value: f64 },
+}
+
+impl Invalid {
+    /// The status string written in output tables.
+    pub fn status(&self) -> &'static str {
+        match self {
+            Invalid::Domain { .. } => "invalid_domain",
+            Invalid::NonFinite { .. } => "non_finite",
+        }
+    }
+}
+
+/// How an output depends on one parameter near a point, for honest derivative reports.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Smoothness {
+    /// Differentiable at the point.
+    Smooth,
+    /// The parameter enters only through a step function (derivative 0 almost everywhere,
+    /// the output jumps at isolated values): a derivative of 0 is not a sensitivity.
+    StepOnly(&'static str),
+    /// The point sits on a kink or a jump (e.g. s = 0, or a χ boundary).
+    Kink(&'static str),
+}
+
+/// A model that can be evaluated at a parameter vector.
+pub trait Model: Send + Sync {
+    /// The model's name as used in study files (`paper-2023`).
+    fn name(&self) -> &'static str;
+    /// The model's parameters, in the order `evaluate` expects them.
+    fn registry(&self) -> Registry;
+    /// The model's outputs, in the order `evaluate` writes them.
+    fn outputs(&self) -> &'static [OutputSpec];
+    /// Evaluate at `x` (registry order) into `out` (output order).
+    fn evaluate(&self, x: &[f64], out: &mut [f64]) -> Result<(), Invalid>;
+    /// Exact derivatives of every output with respect to parameter `k`, by forward-mode
+    /// automatic differentiation. `None` when the model has no AD path.
+    fn derivative(&self, x: &[f64], k: usize, out: &mut [f64]) -> Option<Result<(), Invalid>> {
+        let _ = (x, k, out);
+        None
+    }
+    /// How the outputs depend on parameter `k` near `x`.
+    fn smoothness(&self, x: &[f64], k: usize) -> Smoothness {
+        let _ = (x, k);
+        Smoothness::Smooth
+    }
+    /// A short description of the model options in force, for metadata and reports.
+    fn describe_options(&self) -> String {
+        String::new()
+    }
+}
+
+/// Seed a vector of duals with derivative direction `k`.
+pub(crate) fn seed_duals(x: &[f64], k: usize) -> Vec<Dual64> {
+    x.iter()
+        .enumerate()
+        .map(|(i, &v)| Dual64::new(v, if i == k { 1.0 } else { 0.0 }))
+        .collect()
+}
+
+/// Check that every output is finite.
+pub(crate) fn check_finite(outputs: &[OutputSpec], out: &[f64]) -> Result<(), Invalid> {
+    for (spec, &v) in outputs.iter().zip(out) {
+        if !v.is_finite() {
+            return Err(Invalid::NonFinite {
+                output: spec.key,
+                value: v,
+            });
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,590 @@
+//! The `paper-2023` model: Hopkins & Zhu's wheel–soil forces (Reece–Wong normal stress,
+//! Janosi–Hanamoto shear, Wong grouser force; Eqs. 3–15) summed over the wheels and
+//! propagated by Newton's second law (Eq. 1) from rest to p(T), v(T).
+//!
+//! The default options are the literal reading of the printed equations. Every choice the
+//! paper leaves open is a named option (see `PaperOptions` and `docs/model-paper.md`):
+//! the alternatives are those `../shared/reference/paper/NOTES.md` derives from the
+//! paper's own tables.
+//!
+//! One generic implementation serves both plain `f64` evaluation (the fast path) and
+//! forward-mode automatic differentiation (`num_dual::Dual64`), so the derivatives are
+//! exact derivatives of exactly the function that is evaluated.
+//!
+//! ## Quadrature
+//! Both σ regions are integrated with the substitution θ = θ_en − (θ_en − θ_max)·t³
+//! (region 1) and θ = θ_ex + (θ_max − θ_ex)·t³ (region 2) and Gauss–Legendre in t. With it
+//! the endpoint behaviour (cos θ − cos θ_en)^n becomes t^(3n+2), and — because Eq. 4's
+//! second branch maps θ_ex..θ_max linearly onto θ_en..θ_max — σ at the k-th node of
+//! region 2 *equals* σ at the k-th node of region 1. One cos, one power per node serve both
+//! regions, and the same σ values feed the shear integrals (Eqs. 8–10).
+
+use super::quadrature::CubicRule;
+use super::{Invalid, Model, OutputSpec, Smoothness, check_finite, seed_duals};
+use crate::params::Registry;
+use crate::params::paper::{REGISTRY, idx};
+use num_dual::{Dual64, DualNum};
+use std::f64::consts::{FRAC_PI_4, PI};
+
+/// How the normal and grouser forces enter the x direction (NOTES.md: "Direction of forces").
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Projection {
+    /// As printed: F_n and F_g are added to x without projection.
+    None,
+    /// Projected onto x by sin θ_max (reproduces the paper's large dp/da1).
+    SinThetaMax,
+}
+
+/// The slip factor in the shear displacement, Eq. 11.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ShearDisplacement {
+    /// As printed: j = w_r(θ_en − θ − (1 − s)(sin θ_en − sin θ)) for s ≥ 0,
+    /// j = w_r(θ_en − θ − (sin θ_en − sin θ)/(1 + s)) for s < 0.
+    Printed,
+    /// The slip factor s instead of (1 − s): j = w_r(θ_en − θ − s(sin θ_en − sin θ)) for
+    /// every s (NOTES.md: reproduces the paper's sign of dp/ds and Fig. 6's caption).
+    SlipFactor,
+}
+
+/// How many grousers are in contact, Eq. 15.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GrouserCount {
+    /// As printed: χ = ceil((|θ_en| + |θ_ex|)·n_g / 2π), a step function of n_g.
+    Ceil,
+    /// Fractional contact χ = (|θ_en| + |θ_ex|)·n_g / 2π: grousers in partial contact
+    /// count by their share, the smooth model the paper's Limitations section asks for.
+    Fractional,
+}
+
+/// Per-term force weights (default 1), for calibration against the paper's tables.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Weights {
+    pub normal: f64,
+    pub shear: f64,
+    pub grouser: f64,
+}
+
+impl Default for Weights {
+    fn default() -> Self {
+        Weights {
+            normal: 1.0,
+            shear: 1.0,
+            grouser: 1.0,
+        }
+    }
+}
+
+/// Every open choice of the paper's model, with the literal reading as default.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PaperOptions {
+    pub projection: Projection,
+    pub shear_displacement: ShearDisplacement,
+    /// Keep the cohesion term 2·c·h_g·√K_p' of Eq. 14 (printed: yes).
+    pub grouser_cohesion: bool,
+    pub grouser_count: GrouserCount,
+    /// Number of identical wheels summed in Eq. 2 (the paper does not state it; the literal
+    /// reading in NOTES.md uses 1).
+    pub wheels: u32,
+    /// Net x force per wheel = P·w_n·F_n − w_τ·F_τx + P·w_g·F_g, P from `projection`; the
+    /// longitudinal shear opposes motion (NOTES.md, Fig. 6's caption).
+    pub weights: Weights,
+    /// Propagation time T in s (the paper: 1 s).
+    pub time: f64,
+    /// Gauss–Legendre nodes per σ region.
+    pub nodes: usize,
+    /// Grouser–soil angle β_g in Eq. 14, rad (the paper's numbers fit β_g = 0).
+    pub grouser_angle: f64,
+}
+
+/// Default node count: within 2e-8 relative of a converged reference over the domain
+/// tested in `tests` (see `quadrature_converges`).
+pub const DEFAULT_NODES: usize = 10;
+
+impl Default for PaperOptions {
+    fn default() -> Self {
+        PaperOptions {
+            projection: Projection::None,
+            shear_displacement: ShearDisplacement::Printed,
+            grouser_cohesion: true,
+            grouser_count: GrouserCount::Ceil,
+            wheels: 1,
+            weights: Weights::default(),
+            time: 1.0,
+            nodes: DEFAULT_NODES,
+            grouser_angle: 0.0,
+        }
+    }
+}
+
+impl PaperOptions {
+    /// The literal reading of Eqs. 1–15 (the default).
+    pub fn literal() -> Self {
+        Self::default()
+    }
+
+    /// The interpretation NOTES.md finds best supported by the paper's tables: projection by
+    /// sin θ_max, slip factor s in Eq. 11, no grouser cohesion term. Weights stay 1 here;
+    /// `analysis::reproduction` calibrates them.
+    pub fn best_supported() -> Self {
+        PaperOptions {
+            projection: Projection::SinThetaMax,
+            shear_displacement: ShearDisplacement::SlipFactor,
+            grouser_cohesion: false,
+            ..Self::default()
+        }
+    }
+}
+
+/// Outputs of `paper-2023`, in order.
+pub static OUTPUTS: [OutputSpec; 14] = [
+    OutputSpec { key: "p", unit: "m", description: "position along x at time T, from rest" },
+    OutputSpec { key: "v", unit: "m/s", description: "velocity along x at time T, from rest" },
+    OutputSpec { key: "F_n", unit: "N", description: "normal force per wheel (Eq. 3)" },
+    OutputSpec { key: "F_tx", unit: "N", description: "longitudinal shear force per wheel (Eq. 8, α = x)" },
+    OutputSpec { key: "F_ty", unit: "N", description: "lateral shear force per wheel (Eq. 8, α = y)" },
+    OutputSpec { key: "F_g", unit: "N", description: "grouser force per wheel (Eqs. 13–15)" },
+    OutputSpec { key: "F_n_total", unit: "N", description: "normal force summed over the wheels" },
+    OutputSpec { key: "F_tx_total", unit: "N", description: "longitudinal shear force summed over the wheels" },
+    OutputSpec { key: "F_ty_total", unit: "N", description: "lateral shear force summed over the wheels" },
+    OutputSpec { key: "F_g_total", unit: "N", description: "grouser force summed over the wheels" },
+    OutputSpec { key: "F_x", unit: "N", description: "net x force on the rover (weighted, projected, all wheels)" },
+    OutputSpec { key: "theta_max", unit: "rad", description: "angle of maximum normal stress (Eq. 7)" },
+    OutputSpec { key: "n", unit: "1", description: "sinkage exponent (Eq. 5)" },
+    OutputSpec { key: "chi", unit: "1", description: "grousers in contact (Eq. 15)" },
+];
+
+/// Output positions.
+pub mod out {
+    pub const P: usize = 0;
+    pub const V: usize = 1;
+    pub const F_N: usize = 2;
+    pub const F_TX: usize = 3;
+    pub const F_TY: usize = 4;
+    pub const F_G: usize = 5;
+    pub const F_X: usize = 10;
+    pub const THETA_MAX: usize = 11;
+    pub const N: usize = 12;
+    pub const CHI: usize = 13;
+}
+
+/// The four per-wheel force components before projection and weighting.
+#[derive(Debug, Clone, Copy)]
+pub struct WheelForces<T> {
+    pub normal: T,
+    pub shear_x: T,
+    pub shear_y: T,
+    pub grouser: T,
+    pub theta_max: T,
+    pub n: T,
+    pub chi: T,
+}
+
+/// The paper's model with its options and a precomputed quadrature rule.
+#[derive(Debug, Clone)]
+pub struct PaperModel {
+    pub options: PaperOptions,
+    rule: CubicRule,
+}
+
+impl PaperModel {
+    pub fn new(options: PaperOptions) -> PaperModel {
+        let rule = CubicRule::new(options.nodes.max(1));
+        PaperModel { options, rule }
+    }
+
+    /// Check the model's domain, parameter by parameter and the combined constraints.
+    pub fn check_domain(&self, x: &[f64]) -> Result<(), Invalid> {
+        for (spec, &v) in REGISTRY.specs.iter().zip(x) {
+            if !spec.domain.contains_relaxed(v) {
+                return Err(Invalid::Domain {
+                    key: spec.key,
+                    value: v,
+                    requirement: format!("{} must be {}", spec.symbol, spec.domain),
+                });
+            }
+        }
+        let s = x[idx::S];
+        let n = x[idx::N0] + x[idx::N1] * s.abs();
+        if n <= 0.0 {
+            return Err(Invalid::Domain {
+                key: "n1",
+                value: x[idx::N1],
+                requirement: format!("the sinkage exponent n = n0 + n1·|s| must be > 0, got {n}"),
+            });
+        }
+        let (ten, tex) = (x[idx::THETA_EN], x[idx::THETA_EX]);
+        if tex >= ten {
+            return Err(Invalid::Domain {
+                key: "theta_ex",
+                value: tex,
+                requirement: format!("θ_ex must be < θ_en = {ten}"),
+            });
+        }
+        let tmax = (x[idx::A1] + x[idx::A2] * s) * ten;
+        if !(tex < tmax && tmax < ten) {
+            return Err(Invalid::Domain {
+                key: "a1",
+                value: x[idx::A1],
+                requirement: format!(
+                    "θ_max = (a1 + a2·s)·θ_en = {tmax} must lie in (θ_ex, θ_en) = ({tex}, {ten})"
+                ),
+            });
+        }
+        if tmax <= -ten {
+            return Err(Invalid::Domain {
+                key: "a1",
+                value: x[idx::A1],
+                requirement: format!("θ_max = {tmax} must be > −θ_en so that cos θ ≥ cos θ_en"),
+            });
+        }
+        let pressure = x[idx::C] * x[idx::K_C] + x[idx::RHO] * x[idx::G] * x[idx::W_W] * x[idx::K_P];
+        if pressure <= 0.0 {
+            return Err(Invalid::Domain {
+                key: "K_p",
+                value: x[idx::K_P],
+                requirement: "c·K_c + ρ·g·w_w·K_p must be > 0".into(),
+            });
+        }
+        Ok(())
+    }
+
+    /// Per-wheel forces (Eqs. 3–15), generic over the scalar so that duals give exact
+    /// derivatives. The domain must have been checked on the real parts.
+    pub fn wheel_forces<T: DualNum<Primitive = f64> + Copy>(&self, x: &[T]) -> WheelForces<T> {
+        let o = &self.options;
+        let (w_w, h_g, w_r, n_g) = (x[idx::W_W], x[idx::H_G], x[idx::W_R], x[idx::N_G]);
+        let (t_en, k_x, a1, phi) = (x[idx::THETA_EN], x[idx::K_X], x[idx::A1], x[idx::PHI]);
+        let (t_ex, s, a2, g) = (x[idx::THETA_EX], x[idx::S], x[idx::A2], x[idx::G]);
+        let (q, c, rho, k_p) = (x[idx::Q], x[idx::C], x[idx::RHO], x[idx::K_P]);
+        let (k_c, beta, k_y) = (x[idx::K_C], x[idx::BETA], x[idx::K_Y]);
+        let (n0, n1) = (x[idx::N0], x[idx::N1]);
+
+        let s_re = s.re();
+        let n = n0 + n1 * s.abs(); // Eq. 5
+        let t_max = (a1 + a2 * s) * t_en; // Eq. 7
+        let k = (c * k_c + rho * g * w_w * k_p) * ((w_r / w_w).ln() * n).exp(); // Eq. 4 prefactor
+        let (sin_en, cos_en) = t_en.sin_cos();
+        let d1 = t_en - t_max;
+        let d2 = t_max - t_ex;
+        let tan_phi = phi.tan();
+        // Eq. 11 slip factor f (j = w_r(θ_en − θ − f·(sin θ_en − sin θ)))
+        let f = match (o.shear_displacement, s_re >= 0.0) {
+            (ShearDisplacement::Printed, true) => T::one() - s,
+            (ShearDisplacement::Printed, false) => (T::one() + s).recip(),
+            (ShearDisplacement::SlipFactor, _) => s,
+        };
+        // Eq. 12 factor
+        let fy = if s_re >= 0.0 { T::one() - s } else { (T::one() + s).recip() };
+        let tan_beta = beta.tan();
+        let lateral = beta.re() != 0.0;
+        let inv_kx = k_x.recip();
+        let inv_ky = k_y.recip();
+
+        let mut sum_sigma = T::zero();
+        let mut sum_tx1 = T::zero();
+        let mut sum_tx2 = T::zero();
+        let mut sum_ty1 = T::zero();
+        let mut sum_ty2 = T::zero();
+        for (&u, &w) in self.rule.u.iter().zip(&self.rule.w) {
+            // region 1: θ = θ_en − d1·u
+            let th1 = t_en - d1 * u;
+            let (s1, c1) = th1.sin_cos();
+            let base = c1 - cos_en;
+            let sigma = if base.re() > 0.0 { k * (base.ln() * n).exp() } else { T::zero() };
+            // region 2: θ = θ_ex + d2·u, same σ (see module docs)
+            let th2 = t_ex + d2 * u;
+            let s2 = th2.sin();
+            let tau_max = c + sigma * tan_phi; // Eq. 10
+            let j1 = w_r * (t_en - th1 - f * (sin_en - s1));
+            let j2 = w_r * (t_en - th2 - f * (sin_en - s2));
+            sum_sigma += sigma * w;
+            sum_tx1 += tau_max * (T::one() - (-j1 * inv_kx).exp()) * w; // Eq. 9
+            sum_tx2 += tau_max * (T::one() - (-j2 * inv_kx).exp()) * w;
+            if lateral {
+                let jy1 = w_r * fy * (t_en - th1) * tan_beta;
+                let jy2 = w_r * fy * (t_en - th2) * tan_beta;
+                sum_ty1 += tau_max * (T::one() - (-jy1 * inv_ky).exp()) * w;
+                sum_ty2 += tau_max * (T::one() - (-jy2 * inv_ky).exp()) * w;
+            }
+        }
+        let area = w_w * w_r;
+        let normal = area * (d1 + d2) * sum_sigma; // Eq. 3
+        let shear_x = area * (d1 * sum_tx1 + d2 * sum_tx2); // Eq. 8
+        let shear_y = area * (d1 * sum_ty1 + d2 * sum_ty2);
+
+        // Eqs. 13–15: Wong's grouser force; h_b = h_g (NOTES.md), β_g an option.
+        let kp = (phi * 0.5 + FRAC_PI_4).tan();
+        let kp2 = kp * kp;
+        let mut per = rho * g * h_g * h_g * kp2 * (0.5 * o.grouser_angle.cos()) + q * h_g * kp2;
+        if o.grouser_cohesion {
+            per += c * h_g * kp * 2.0;
+        }
+        let contact = (t_en.abs() + t_ex.abs()) * n_g / (2.0 * PI);
+        let chi = match o.grouser_count {
+            GrouserCount::Ceil => T::from(contact.re().ceil()),
+            GrouserCount::Fractional => contact,
+        };
+        WheelForces {
+            normal,
+            shear_x,
+            shear_y,
+            grouser: w_w * per * chi,
+            theta_max: t_max,
+            n,
+            chi,
+        }
+    }
+
+    /// All outputs, generic over the scalar.
+    fn outputs_generic<T: DualNum<Primitive = f64> + Copy>(&self, x: &[T], out: &mut [T]) {
+        let o = &self.options;
+        let wf = self.wheel_forces(x);
+        let proj = match o.projection {
+            Projection::None => T::one(),
+            Projection::SinThetaMax => wf.theta_max.sin(),
+        };
+        let wheels = f64::from(o.wheels);
+        let per_wheel_x = proj * (wf.normal * o.weights.normal + wf.grouser * o.weights.grouser)
+            - wf.shear_x * o.weights.shear;
+        let f_x = per_wheel_x * wheels;
+        let m = x[idx::M];
+        let t = o.time;
+        out[out::P] = f_x * (0.5 * t * t) / m; // Eq. 1 with constant force, from rest
+        out[out::V] = f_x * t / m;
+        out[out::F_N] = wf.normal;
+        out[out::F_TX] = wf.shear_x;
+        out[out::F_TY] = wf.shear_y;
+        out[out::F_G] = wf.grouser;
+        out[6] = wf.normal * wheels;
+        out[7] = wf.shear_x * wheels;
+        out[8] = wf.shear_y * wheels;
+        out[9] = wf.grouser * wheels;
+        out[out::F_X] = f_x;
+        out[out::THETA_MAX] = wf.theta_max;
+        out[out::N] = wf.n;
+        out[out::CHI] = wf.chi;
+    }
+}
+
+impl Model for PaperModel {
+    fn name(&self) -> &'static str {
+        "paper-2023"
+    }
+
+    fn registry(&self) -> Registry {
+        REGISTRY
+    }
+
+    fn outputs(&self) -> &'static [OutputSpec] {
+        &OUTPUTS
+    }
+
+    fn evaluate(&self, x: &[f64], out: &mut [f64]) -> Result<(), Invalid> {
+        self.check_domain(x)?;
+        self.outputs_generic(x, out);
+        check_finite(&OUTPUTS, out)
+    }
+
+    fn derivative(&self, x: &[f64], k: usize, out: &mut [f64]) -> Option<Result<(), Invalid>> {
+        if let Err(e) = self.check_domain(x) {
+            return Some(Err(e));
+        }
+        let xd = seed_duals(x, k);
+        let mut od = vec![Dual64::from(0.0); OUTPUTS.len()];
+        self.outputs_generic(&xd, &mut od);
+        for (o, d) in out.iter_mut().zip(&od) {
+            *o = d.eps;
+        }
+        Some(check_finite(&OUTPUTS, out))
+    }
+
+    fn smoothness(&self, x: &[f64], k: usize) -> Smoothness {
+        let ceil = self.options.grouser_count == GrouserCount::Ceil;
+        if ceil && k == idx::N_G {
+            return Smoothness::StepOnly(
+                "n_g enters only through χ = ceil((|θ_en|+|θ_ex|)·n_g/2π) (Eq. 15): the derivative is 0 almost everywhere and the output jumps where χ changes",
+            );
+        }
+        let contact = (x[idx::THETA_EN].abs() + x[idx::THETA_EX].abs()) * x[idx::N_G] / (2.0 * PI);
+        if ceil
+            && (k == idx::THETA_EN || k == idx::THETA_EX)
+            && (contact - contact.round()).abs() < 1e-12
+        {
+            return Smoothness::Kink("χ = ceil(...) jumps at this point");
+        }
+        if k == idx::S && x[idx::S] == 0.0 {
+            return Smoothness::Kink("|s| in Eq. 5 and the branches of Eqs. 11–12 meet at s = 0");
+        }
+        if k == idx::THETA_EX && x[idx::THETA_EX] == 0.0 {
+            return Smoothness::Kink("|θ_ex| in Eq. 15 has a kink at θ_ex = 0");
+        }
+        Smoothness::Smooth
+    }
+
+    fn describe_options(&self) -> String {
+        let o = &self.options;
+        format!(
+            "projection={:?} shear_displacement={:?} grouser_cohesion={} grouser_count={:?} wheels={} weights=({}, {}, {}) time={} nodes={} grouser_angle={}",
+            o.projection,
+            o.shear_displacement,
+            o.grouser_cohesion,
+            o.grouser_count,
+            o.wheels,
+            o.weights.normal,
+            o.weights.shear,
+            o.weights.grouser,
+            o.time,
+            o.nodes,
+            o.grouser_angle
+        )
+    }
+}
+
+/// The paper's reference point (Tables I and II, c as the bare number 0.2 read as Pa),
+/// in registry order. The same values live, with provenance, in `data/`; a test checks that
+/// the two agree.
+pub const REFERENCE: [f64; 22] = [
+    0.00762, 0.015, 0.1, 24.0, 2.28, 0.0873, 0.029, 0.33, 0.5236, -0.0349, 0.1, 0.11, 9.81, 0.0,
+    0.2, 1650.0, 212.2, 677.5, 0.0175, 0.029, 1.4, 0.32,
+];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn eval(model: &PaperModel, x: &[f64]) -> Vec<f64> {
+        let mut out = vec![0.0; OUTPUTS.len()];
+        model.evaluate(x, &mut out).unwrap();
+        out
+    }
+
+    fn adaptive_reference(model_opts: &PaperOptions, x: &[f64]) -> Vec<f64> {
+        let m = PaperModel::new(PaperOptions {
+            nodes: 400,
+            ..model_opts.clone()
+        });
+        eval(&m, x)
+    }
+
+    #[test]
+    fn quadrature_converges() {
+        // Default node count within 2e-8 relative of a 400-node reference, for the paper's
+        // point and a spread of points across the domain (both option sets).
+        let mut points = vec![REFERENCE.to_vec()];
+        for (k, v) in [
+            (idx::THETA_EN, 0.5),
+            (idx::N0, 0.5),
+            (idx::N0, 2.5),
+            (idx::S, 0.8),
+            (idx::S, -0.6),
+            (idx::A1, 0.05),
+            (idx::THETA_EX, -0.08),
+            (idx::K_X, 0.005),
+            (idx::BETA, 0.3),
+        ] {
+            let mut x = REFERENCE.to_vec();
+            x[k] = v;
+            points.push(x);
+        }
+        for opts in [PaperOptions::literal(), PaperOptions::best_supported()] {
+            let m = PaperModel::new(opts.clone());
+            for x in &points {
+                let a = eval(&m, x);
+                let r = adaptive_reference(&opts, x);
+                for k in [out::F_N, out::F_TX, out::F_TY, out::P] {
+                    let rel = ((a[k] - r[k]) / r[k]).abs();
+                    if r[k] != 0.0 {
+                        assert!(rel < 2e-8, "output {k} rel err {rel:e} at {x:?}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn reuse_of_sigma_between_regions_is_exact() {
+        // Region 2's σ at θ_ex + d2·u must equal σ(θ_en − d1·u) evaluated by Eq. 4's second
+        // branch directly.
+        let x = REFERENCE;
+        let (ten, tex) = (x[idx::THETA_EN], x[idx::THETA_EX]);
+        let tmax = (x[idx::A1] + x[idx::A2] * x[idx::S]) * ten;
+        for u in [0.01, 0.3, 0.77] {
+            let th2 = tex + (tmax - tex) * u;
+            let arg = ten - (th2 - tex) / (tmax - tex) * (ten - tmax);
+            let th1 = ten - (ten - tmax) * u;
+            assert!((arg - th1).abs() < 1e-15);
+        }
+    }
+
+    #[test]
+    fn sigma_continuous_at_theta_max() {
+        // Eq. 4: both branches give (cos θ_max − cos θ_en)^n at θ = θ_max.
+        let x = REFERENCE;
+        let (ten, tex) = (x[idx::THETA_EN], x[idx::THETA_EX]);
+        let tmax = (x[idx::A1] + x[idx::A2] * x[idx::S]) * ten;
+        let n = x[idx::N0] + x[idx::N1] * x[idx::S].abs();
+        let br1 = (tmax.cos() - ten.cos()).powf(n);
+        let th = tmax - 1e-13;
+        let arg = ten - (th - tex) / (tmax - tex) * (ten - tmax);
+        let br2 = (arg.cos() - ten.cos()).powf(n);
+        assert!(((br1 - br2) / br1).abs() < 1e-9);
+    }
+
+    #[test]
+    fn lateral_force_vanishes_without_slip_angle() {
+        let m = PaperModel::new(PaperOptions::default());
+        let mut x = REFERENCE.to_vec();
+        x[idx::BETA] = 0.0;
+        assert_eq!(eval(&m, &x)[out::F_TY], 0.0);
+        x[idx::BETA] = 0.0175;
+        assert!(eval(&m, &x)[out::F_TY] > 0.0);
+    }
+
+    #[test]
+    fn invalid_points_are_named() {
+        let m = PaperModel::new(PaperOptions::default());
+        let mut out = vec![0.0; OUTPUTS.len()];
+        let cases: Vec<(usize, f64, &str)> = vec![
+            (idx::M, 0.0, "m"),
+            (idx::THETA_EX, 0.0873, "theta_ex"),
+            (idx::S, 1.0, "s"),
+            (idx::S, -1.0, "s"),
+            (idx::W_W, -0.1, "w_w"),
+            (idx::N_G, 0.0, "n_g"),
+            (idx::A1, 2.0, "a1"),
+            (idx::K_X, f64::NAN, "k_x"),
+        ];
+        for (k, v, key) in cases {
+            let mut x = REFERENCE.to_vec();
+            x[k] = v;
+            match m.evaluate(&x, &mut out) {
+                Err(Invalid::Domain { key: got, .. }) => assert_eq!(got, key, "case {key}={v}"),
+                other => panic!("{key}={v}: expected a domain error, got {other:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn literal_reference_value_is_plausible() {
+        // p = T²/(2m)·(F_n − F_τx + F_g): positive, and the grouser term dominates at the
+        // paper's point (NOTES.md: p ≈ 1e-3 m scale).
+        let m = PaperModel::new(PaperOptions::default());
+        let o = eval(&m, &REFERENCE);
+        assert!(o[out::P] > 0.0);
+        let f = o[out::F_N] - o[out::F_TX] + o[out::F_G];
+        assert!((o[out::P] - f / (2.0 * 2.28)).abs() < 1e-15);
+        assert_eq!(o[out::CHI], 1.0);
+    }
+
+    #[test]
+    fn dual_and_plain_paths_agree() {
+        let m = PaperModel::new(PaperOptions::best_supported());
+        let plain = eval(&m, &REFERENCE);
+        let xd = seed_duals(&REFERENCE, 0);
+        let mut od = vec![Dual64::from(0.0); OUTPUTS.len()];
+        m.outputs_generic(&xd, &mut od);
+        for (a, b) in plain.iter().zip(&od) {
+            assert!((a - b.re).abs() <= 1e-12 * a.abs().max(1e-300), "{a} vs {}", b.re);
+        }
+    }
+}

@@ -1,0 +1,5 @@
+//! Sampling for sensitivity studies: input distributions and lazy unit-hypercube designs.
+
+pub mod designs;
+pub mod distributions;
+mod feistel;
