@@ -10,3 +10,6 @@ pub mod model;
 pub mod params;
 pub mod analysis;
 pub mod sampling;
+pub mod study;
+pub mod output;
+pub mod runner;

@@ -1,2 +1,7 @@
-//! grouser binary.
-fn main() {}
+//! The `grouser` binary: parses the command line and hands over to `cli` (glue only).
+
+mod cli;
+
+fn main() -> std::process::ExitCode {
+    cli::main()
+}

@@ -2,4 +2,5 @@
 //! screening methods over distributions). Pure: no I/O, no printing.
 
 pub mod local;
+pub mod reproduction;
 pub mod global;

@@ -83,6 +83,12 @@ pub trait Model: Send + Sync {
         let _ = (x, k, out);
         None
     }
+    /// The outputs at time `t` along the trajectory (for models with time dependence), or
+    /// `None` when the model has no trajectory.
+    fn evaluate_at(&self, x: &[f64], t: f64, out: &mut [f64]) -> Option<Result<(), Invalid>> {
+        let _ = (x, t, out);
+        None
+    }
     /// How the outputs depend on parameter `k` near `x`.
     fn smoothness(&self, x: &[f64], k: usize) -> Smoothness {
         let _ = (x, k);

@@ -336,7 +336,7 @@ impl PaperModel {
     }
 
     /// All outputs, generic over the scalar.
-    fn outputs_generic<T: DualNum<Primitive = f64> + Copy>(&self, x: &[T], out: &mut [T]) {
+    fn outputs_generic<T: DualNum<Primitive = f64> + Copy>(&self, x: &[T], out: &mut [T], t: f64) {
         let o = &self.options;
         let wf = self.wheel_forces(x);
         let proj = match o.projection {
@@ -348,7 +348,6 @@ impl PaperModel {
             - wf.shear_x * o.weights.shear;
         let f_x = per_wheel_x * wheels;
         let m = x[idx::M];
-        let t = o.time;
         out[out::P] = f_x * (0.5 * t * t) / m; // Eq. 1 with constant force, from rest
         out[out::V] = f_x * t / m;
         out[out::F_N] = wf.normal;
@@ -381,8 +380,16 @@ impl Model for PaperModel {
 
     fn evaluate(&self, x: &[f64], out: &mut [f64]) -> Result<(), Invalid> {
         self.check_domain(x)?;
-        self.outputs_generic(x, out);
+        self.outputs_generic(x, out, self.options.time);
         check_finite(&OUTPUTS, out)
+    }
+
+    fn evaluate_at(&self, x: &[f64], t: f64, out: &mut [f64]) -> Option<Result<(), Invalid>> {
+        if let Err(e) = self.check_domain(x) {
+            return Some(Err(e));
+        }
+        self.outputs_generic(x, out, t);
+        Some(check_finite(&OUTPUTS, out))
     }
 
     fn derivative(&self, x: &[f64], k: usize, out: &mut [f64]) -> Option<Result<(), Invalid>> {
@@ -391,7 +398,7 @@ impl Model for PaperModel {
         }
         let xd = seed_duals(x, k);
         let mut od = vec![Dual64::from(0.0); OUTPUTS.len()];
-        self.outputs_generic(&xd, &mut od);
+        self.outputs_generic(&xd, &mut od, self.options.time);
         for (o, d) in out.iter_mut().zip(&od) {
             *o = d.eps;
         }
@@ -582,7 +589,7 @@ mod tests {
         let plain = eval(&m, &REFERENCE);
         let xd = seed_duals(&REFERENCE, 0);
         let mut od = vec![Dual64::from(0.0); OUTPUTS.len()];
-        m.outputs_generic(&xd, &mut od);
+        m.outputs_generic(&xd, &mut od, 1.0);
         for (a, b) in plain.iter().zip(&od) {
             assert!((a - b.re).abs() <= 1e-12 * a.abs().max(1e-300), "{a} vs {}", b.re);
         }

@@ -276,7 +276,7 @@ impl<'a, 's> Table<'a, 's> {
     pub fn array(&mut self, src: &mut Source<'_>, key: &str) -> Option<(&'a [Spanned<DeValue<'s>>], Range<usize>)> {
         let v = self.raw(key)?;
         match v.get_ref() {
-            DeValue::Array(a) => Some((a.as_slice(), v.span())),
+            DeValue::Array(a) => Some((&a[..], v.span())),
             other => {
                 src.error(v.span(), &self.key_path(key), format!("expected an array, found {}", kind(other)), "write a list such as [\"a\", \"b\"]");
                 None
@@ -314,7 +314,7 @@ impl<'a, 's> Table<'a, 's> {
 
     /// Report keys that were not read. `known` lists the keys this table accepts, for
     /// "did you mean" hints.
-    pub fn finish(self, src: &mut Source<'_>, known: &[&str]) {
+    pub fn finish(&self, src: &mut Source<'_>, known: &[&str]) {
         for (k, v) in self.table.iter() {
             let name: Cow<'_, str> = Cow::Borrowed(k.get_ref().as_ref());
             if self.used.contains(name.as_ref()) {

@@ -1,0 +1,223 @@
+//! The runner: evaluates a study's design in parallel (rayon) in chunks, deterministically,
+//! with checkpoints and shards. It knows no file format: finished chunks go to a
+//! `ChunkStore` (implemented by `output`), progress to an `Observer` (implemented by the
+//! binary).
+//!
+//! Determinism: row i's parameters come from `design.point(i)` alone (each design derives
+//! row i's randomness from the seed and i), each row is evaluated independently, and
+//! chunk c always covers rows [c·chunk, (c+1)·chunk). So the rows do not depend on the
+//! thread count, the order chunks finish in, or the shard split; `output` assembles the
+//! final files with row groups that do not depend on the chunk size either.
+
+use crate::model::Model;
+use crate::sampling::designs::Design;
+use crate::study::Study;
+use rayon::prelude::*;
+use std::collections::BTreeSet;
+use std::ops::Range;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+/// Row status strings, as written in the `status` column.
+pub const STATUS_OK: &str = "ok";
+pub const STATUS_DERIVED: &str = "derived_error";
+
+/// The evaluated rows of one chunk, column-major.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChunkResult {
+    pub index: u64,
+    pub rows: Range<u64>,
+    pub block: Vec<String>,
+    /// One column per registry parameter.
+    pub params: Vec<Vec<f64>>,
+    /// One column per kept output; `None` where the row failed.
+    pub outputs: Vec<Vec<Option<f64>>>,
+    pub status: Vec<&'static str>,
+    pub reason: Vec<Option<String>>,
+    /// Trajectory records: (sample, t, kept outputs at t), for ok rows.
+    pub trajectory: Vec<(u64, f64, Vec<f64>)>,
+}
+
+impl ChunkResult {
+    pub fn failures(&self) -> u64 {
+        self.status.iter().filter(|s| **s != STATUS_OK).count() as u64
+    }
+}
+
+/// Evaluate rows `rows` of the design.
+pub fn evaluate_chunk(study: &Study, model: &dyn Model, design: &dyn Design, index: u64, rows: Range<u64>) -> ChunkResult {
+    let np = study.registry.len();
+    let all_out = model.outputs().len();
+    let len = (rows.end - rows.start) as usize;
+    let mut res = ChunkResult {
+        index,
+        rows: rows.clone(),
+        block: Vec::with_capacity(len),
+        params: vec![Vec::with_capacity(len); np],
+        outputs: vec![Vec::with_capacity(len); study.outputs.len()],
+        status: Vec::with_capacity(len),
+        reason: Vec::with_capacity(len),
+        trajectory: Vec::new(),
+    };
+    let mut u = vec![0.0; design.dim()];
+    let mut x = vec![0.0; np];
+    let mut y = vec![0.0; all_out];
+    for i in rows {
+        design.point(i, &mut u);
+        res.block.push(design.block(i).label());
+        let outcome = study
+            .point(&u, &mut x)
+            .map_err(|e| (STATUS_DERIVED, e))
+            .and_then(|_| model.evaluate(&x, &mut y).map_err(|e| (e.status(), e.to_string())));
+        for (col, v) in res.params.iter_mut().zip(&x) {
+            col.push(*v);
+        }
+        match outcome {
+            Ok(()) => {
+                for (col, &k) in res.outputs.iter_mut().zip(&study.outputs) {
+                    col.push(Some(y[k]));
+                }
+                res.status.push(STATUS_OK);
+                res.reason.push(None);
+                for &t in &study.run.trajectory_times {
+                    if let Some(Ok(())) = model.evaluate_at(&x, t, &mut y) {
+                        res.trajectory.push((i, t, study.outputs.iter().map(|&k| y[k]).collect()));
+                    }
+                }
+            }
+            Err((status, reason)) => {
+                for col in res.outputs.iter_mut() {
+                    col.push(None);
+                }
+                res.status.push(status);
+                res.reason.push(Some(reason));
+            }
+        }
+    }
+    res
+}
+
+/// Where committed chunks go, and which are already there (checkpoints).
+pub trait ChunkStore: Sync {
+    /// Indices of chunks already committed.
+    fn committed(&self) -> std::io::Result<BTreeSet<u64>>;
+    /// Commit one chunk atomically.
+    fn commit(&self, chunk: &ChunkResult) -> std::io::Result<()>;
+}
+
+/// Progress reports (the binary draws them; tests ignore them).
+pub trait Observer: Sync {
+    fn start(&self, _total_rows: u64, _already_done: u64) {}
+    fn advance(&self, _rows: u64) {}
+    fn finish(&self) {}
+}
+
+/// An observer that ignores everything.
+pub struct Silent;
+impl Observer for Silent {}
+
+/// Which chunks this run (or shard) covers.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Plan {
+    pub total_rows: u64,
+    pub chunk: u64,
+    pub n_chunks: u64,
+    /// Shard K of N, 0-based.
+    pub shard: Option<(u64, u64)>,
+    /// The chunks this run evaluates.
+    pub chunks: Range<u64>,
+}
+
+impl Plan {
+    pub fn new(total_rows: u64, chunk: u64, shard: Option<(u64, u64)>) -> Plan {
+        let n_chunks = total_rows.div_ceil(chunk);
+        let chunks = match shard {
+            None => 0..n_chunks,
+            Some((k, n)) => (k * n_chunks / n)..((k + 1) * n_chunks / n),
+        };
+        Plan { total_rows, chunk, n_chunks, shard, chunks }
+    }
+
+    pub fn rows_of(&self, c: u64) -> Range<u64> {
+        (c * self.chunk)..((c + 1) * self.chunk).min(self.total_rows)
+    }
+
+    pub fn rows(&self) -> u64 {
+        self.chunks.clone().map(|c| self.rows_of(c).end - self.rows_of(c).start).sum()
+    }
+}
+
+/// What a run did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Summary {
+    pub evaluated: u64,
+    pub failed: u64,
+    /// Rows already committed by an earlier, interrupted run.
+    pub resumed: u64,
+    pub wall: Duration,
+}
+
+/// Evaluate every chunk of `plan` not yet committed in `store`, in parallel on the current
+/// rayon pool. Failed samples are rows with a status, never an error; an error here is an
+/// I/O failure of the store.
+pub fn run(study: &Study, model: &dyn Model, design: &dyn Design, plan: &Plan, store: &dyn ChunkStore, observer: &dyn Observer) -> std::io::Result<Summary> {
+    let started = Instant::now();
+    let done = store.committed()?;
+    let todo: Vec<u64> = plan.chunks.clone().filter(|c| !done.contains(c)).collect();
+    let resumed: u64 = plan.chunks.clone().filter(|c| done.contains(c)).map(|c| plan.rows_of(c).end - plan.rows_of(c).start).sum();
+    observer.start(plan.rows(), resumed);
+    let failed = AtomicU64::new(0);
+    let evaluated = AtomicU64::new(0);
+    todo.par_iter().try_for_each(|&c| -> std::io::Result<()> {
+        let rows = plan.rows_of(c);
+        let n = rows.end - rows.start;
+        let res = evaluate_chunk(study, model, design, c, rows);
+        failed.fetch_add(res.failures(), Ordering::Relaxed);
+        store.commit(&res)?;
+        evaluated.fetch_add(n, Ordering::Relaxed);
+        observer.advance(n);
+        Ok(())
+    })?;
+    observer.finish();
+    Ok(Summary {
+        evaluated: evaluated.into_inner(),
+        failed: failed.into_inner(),
+        resumed,
+        wall: started.elapsed(),
+    })
+}
+
+/// The thread count for a run: an explicit request, else the CPUs Slurm gave the task
+/// (`SLURM_CPUS_PER_TASK`, then `SLURM_CPUS_ON_NODE`), else all cores.
+pub fn thread_count(requested: Option<usize>) -> usize {
+    if let Some(n) = requested {
+        return n.max(1);
+    }
+    for var in ["SLURM_CPUS_PER_TASK", "SLURM_CPUS_ON_NODE"] {
+        if let Some(n) = std::env::var(var).ok().and_then(|v| v.trim().parse::<usize>().ok()) {
+            if n > 0 {
+                return n;
+            }
+        }
+    }
+    std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shards_partition_the_chunks() {
+        for (rows, chunk, n) in [(1000u64, 64u64, 3u64), (10, 4, 4), (5, 100, 2), (4096, 4096, 7)] {
+            let full = Plan::new(rows, chunk, None);
+            let mut covered = Vec::new();
+            for k in 0..n {
+                covered.extend(Plan::new(rows, chunk, Some((k, n))).chunks);
+            }
+            assert_eq!(covered, full.chunks.collect::<Vec<_>>());
+            let total: u64 = (0..n).map(|k| Plan::new(rows, chunk, Some((k, n))).rows()).sum();
+            assert_eq!(total, rows);
+        }
+    }
+}

@@ -1,0 +1,203 @@
+//! Parameter-set files in `data/` (rover and soil reference sets): reading them, with units
+//! as published converted to SI by code, provenance kept per value, and every problem
+//! reported with file:line:column.
+//!
+//! ```toml
+//! [set]
+//! name = "khm"
+//! model = "paper-2023"
+//! source = "Hopkins & Zhu 2023, Table I"
+//!
+//! [values]
+//! w_w = { value = 0.00762, unit = "m", note = "..." }
+//! phi = { value = 30, unit = "deg", sd = 1 }
+//! ```
+
+use super::diag::{Diagnostic, Source, Table};
+use crate::params::Registry;
+use std::path::Path;
+
+/// A unit a file may use: its tag, the SI unit it converts to, and the factor.
+struct Unit {
+    tag: &'static str,
+    si: &'static str,
+    factor: f64,
+}
+
+const UNITS: &[Unit] = &[
+    Unit { tag: "1", si: "1", factor: 1.0 },
+    Unit { tag: "m", si: "m", factor: 1.0 },
+    Unit { tag: "cm", si: "m", factor: 1e-2 },
+    Unit { tag: "mm", si: "m", factor: 1e-3 },
+    Unit { tag: "in", si: "m", factor: 0.0254 },
+    Unit { tag: "kg", si: "kg", factor: 1.0 },
+    Unit { tag: "g", si: "kg", factor: 1e-3 },
+    Unit { tag: "lb", si: "kg", factor: 0.453_592_37 },
+    Unit { tag: "rad", si: "rad", factor: 1.0 },
+    Unit { tag: "deg", si: "rad", factor: std::f64::consts::PI / 180.0 },
+    Unit { tag: "Pa", si: "Pa", factor: 1.0 },
+    Unit { tag: "kPa", si: "Pa", factor: 1e3 },
+    Unit { tag: "MPa", si: "Pa", factor: 1e6 },
+    Unit { tag: "psi", si: "Pa", factor: 6_894.757_293_168 },
+    Unit { tag: "m/s^2", si: "m/s^2", factor: 1.0 },
+    Unit { tag: "kg/m^3", si: "kg/m^3", factor: 1.0 },
+    Unit { tag: "g/cm^3", si: "kg/m^3", factor: 1e3 },
+    Unit { tag: "s", si: "s", factor: 1.0 },
+    Unit { tag: "N", si: "N", factor: 1.0 },
+    Unit { tag: "m/s", si: "m/s", factor: 1.0 },
+    Unit { tag: "rad/s", si: "rad/s", factor: 1.0 },
+];
+
+/// Convert `value` given in unit `tag` to the SI unit `si`. Err lists the accepted tags.
+pub fn to_si(value: f64, tag: &str, si: &str) -> Result<f64, String> {
+    match UNITS.iter().find(|u| u.tag == tag && u.si == si) {
+        Some(u) => Ok(value * u.factor),
+        None => Err(UNITS
+            .iter()
+            .filter(|u| u.si == si)
+            .map(|u| u.tag)
+            .collect::<Vec<_>>()
+            .join(", ")),
+    }
+}
+
+/// One value read from a set file, converted to SI.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SetValue {
+    pub key: String,
+    pub value: f64,
+    pub sd: Option<f64>,
+    /// `file:line` and set name, for reports.
+    pub provenance: String,
+    /// Byte span of the key, for diagnostics about the value later.
+    pub line: usize,
+}
+
+/// A parsed set file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SetFile {
+    pub name: String,
+    pub model: String,
+    pub source: String,
+    pub values: Vec<SetValue>,
+}
+
+/// Read a set file's text for `registry`. Unknown parameters and units that do not fit
+/// are diagnostics; completeness is checked when the sets of a study are combined.
+pub fn parse_set(path: &Path, text: &str, registry: Registry) -> Result<SetFile, Vec<Diagnostic>> {
+    let mut src = Source::new(path, text);
+    let Some(root) = src.parse() else {
+        return Err(src.diags);
+    };
+    let mut top = Table::new("", root.span(), root.get_ref());
+    let mut name = String::new();
+    let mut model = String::new();
+    let mut source = String::new();
+    if let Some(mut set) = top.table(&mut src, "set") {
+        name = set.string(&mut src, "name").map(|v| v.0).unwrap_or_default();
+        source = set.string(&mut src, "source").map(|v| v.0).unwrap_or_default();
+        let _ = set.string(&mut src, "description");
+        let _ = set.string(&mut src, "kind");
+        if let Some((m, span)) = set.string(&mut src, "model") {
+            if m != "paper-2023" && m != "wong-reece" {
+                src.error(span, "set.model", format!("unknown model `{m}`"), "use \"paper-2023\"");
+            }
+            model = m;
+        }
+        set.finish(&mut src, &["name", "source", "description", "kind", "model"]);
+    } else {
+        src.error(0..0, "set", "missing [set] section", "add [set] with name, model and source");
+    }
+    let mut values = Vec::new();
+    if let Some(mut vals) = top.table(&mut src, "values") {
+        for (key, kspan) in vals.keys() {
+            let path_key = vals.key_path(&key);
+            let Some(spec) = registry.get(&key) else {
+                let hint = registry
+                    .suggest(&key)
+                    .map(|s| format!("did you mean `{s}`? "))
+                    .unwrap_or_default();
+                src.error(kspan, &path_key, format!("unknown parameter `{key}`"), format!("{hint}the model's parameters are {}", registry.keys().collect::<Vec<_>>().join(", ")));
+                vals.mark_used(&key);
+                continue;
+            };
+            let Some(mut entry) = vals.table(&mut src, &key) else {
+                continue;
+            };
+            let v = entry.number(&mut src, "value");
+            let unit = entry.string(&mut src, "unit");
+            let sd = entry.number(&mut src, "sd");
+            let _ = entry.string(&mut src, "note");
+            entry.finish(&mut src, &["value", "unit", "sd", "note"]);
+            let Some((v, vspan)) = v else {
+                src.error(kspan, &path_key, "missing `value`", "write { value = ..., unit = \"...\" }");
+                continue;
+            };
+            let Some((unit, uspan)) = unit else {
+                src.error(kspan, &path_key, "missing `unit`", format!("state the unit the value is given in (SI: \"{}\")", spec.unit));
+                continue;
+            };
+            let si = match to_si(v, &unit, spec.unit) {
+                Ok(x) => x,
+                Err(accepted) => {
+                    src.error(uspan, &format!("{path_key}.unit"), format!("unit `{unit}` does not fit {} (SI unit {})", spec.symbol, spec.unit), format!("use one of: {accepted}"));
+                    continue;
+                }
+            };
+            let sd_si = match sd {
+                Some((s, sspan)) if s <= 0.0 => {
+                    src.error(sspan, &format!("{path_key}.sd"), format!("sd must be > 0, got {s}"), "give a positive standard uncertainty, or remove `sd`");
+                    None
+                }
+                Some((s, _)) => to_si(s, &unit, spec.unit).ok(),
+                None => None,
+            };
+            if !spec.domain.contains(si) {
+                src.error(vspan, &format!("{path_key}.value"), format!("{} = {si} {} is outside its domain ({})", spec.symbol, spec.unit, spec.domain), format!("give a value {}", spec.domain));
+                continue;
+            }
+            let (line, _) = src.line_col(kspan.start);
+            values.push(SetValue {
+                key,
+                value: si,
+                sd: sd_si,
+                provenance: format!("{}:{line} ({name})", path.display()),
+                line,
+            });
+        }
+        vals.finish(&mut src, &[]);
+    } else {
+        src.error(0..0, "values", "missing [values] section", "add [values] with one entry per parameter");
+    }
+    top.finish(&mut src, &["set", "values"]);
+    if src.diags.is_empty() {
+        Ok(SetFile {
+            name,
+            model,
+            source,
+            values,
+        })
+    } else {
+        Err(src.diags)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::paper::REGISTRY;
+
+    #[test]
+    fn converts_units_and_reports_wrong_ones() {
+        assert_eq!(to_si(30.0, "deg", "rad").unwrap(), 30.0 * std::f64::consts::PI / 180.0);
+        assert_eq!(to_si(0.2, "kPa", "Pa").unwrap(), 200.0);
+        assert!(to_si(1.0, "kPa", "m").unwrap_err().contains("mm"));
+        let text = "[set]\nname = \"x\"\nmodel = \"paper-2023\"\n[values]\nw_w = { value = 7.62, unit = \"kPa\" }\nthta_en = { value = 1, unit = \"rad\" }\n";
+        let e = parse_set(Path::new("x.toml"), text, REGISTRY).unwrap_err();
+        assert_eq!(e.len(), 2, "{e:?}");
+        assert_eq!((e[0].line, e[0].key.as_str()), (5, "values.w_w.unit"));
+        assert!(e[0].help.contains("mm"));
+        assert_eq!(e[1].line, 6);
+        assert!(e[1].help.contains("did you mean `theta_en`"));
+    }
+}
