@@ -2,19 +2,38 @@
 # submit.sh STUDY SHARDS [options]: run a grouser study on Slurm as a sharded job array plus
 # a merge job.
 #
-#   array job  sbatch --array=0-(SHARDS-1)[%K] --cpus-per-task=C ... --wrap
-#                "grouser run STUDY --shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT --out DIR"
+#   array job  sbatch --array=0-(SHARDS-1)[%K] (or --array=K1,K2,... with --only)
+#                --cpus-per-task=C ... --wrap
+#                "grouser run STUDY --shard $SLURM_ARRAY_TASK_ID/SHARDS --out DIR [--chunk C]"
 #              (0-based shard ids K/N, K in 0..N-1; each task writes DIR/shards/shard-K-of-N/
-#              and sizes its threads from SLURM_CPUS_PER_TASK by itself)
+#              and sizes its threads from SLURM_CPUS_PER_TASK by itself; N is written into
+#              the command, not taken from SLURM_ARRAY_TASK_COUNT, so --only stays correct)
 #   merge job  sbatch --dependency=afterok:ARRAYJOB --kill-on-invalid-dep=yes ... --wrap
 #                "grouser merge --out DIR DIR/shards"
-#              (runs only if every shard succeeded; otherwise Slurm cancels it with
-#              Reason=DependencyNeverSatisfied)
+#              (runs only if every submitted shard succeeded; otherwise Slurm cancels it with
+#              Reason=DependencyNeverSatisfied. The merge itself checks that all N shards
+#              are complete and, if not, exits 1 naming the missing ones and the
+#              `submit.sh ... --only K1,K2` line that reruns just those)
 # Prints `array_job=ID` and `merge_job=ID` (then wait with wait-jobs.sh ID ID).
 # Slurm logs go to DIR/slurm/run-ARRAYJOB_TASK.log and DIR/slurm/merge-JOB.log.
 # Jobs inherit the submitter's environment and run in the current directory.
 #
+# Resuming (time limit, pre-emption, scancel, node failure): every shard commits its work
+# chunk by chunk (DIR/shards/shard-K-of-N/chunks/, each file renamed into place when
+# complete) and writes shard.done only at the end. Resubmitting with the SAME STUDY, SHARDS
+# and --out (all shards, or just the unfinished ones with --only K1,K2) therefore resumes:
+# committed chunks are skipped and only the rest is evaluated (the shard's run.log line
+# then shows resumed=ROWS > 0). A shard that already finished is skipped almost at once.
+# The chunk size of the existing checkpoints wins over a different --chunk. A different
+# --out starts from scratch; a changed study file is refused (grouser exits 1), so keep
+# the study file unchanged between the runs. A job requeued by Slurm (--requeue,
+# pre-emption with requeue) reruns the same command and so resumes the same way.
+#
 # Options:
+#   --only K1,K2,...    submit only these shard indices (0-based, each < SHARDS), e.g. the
+#                       ones `grouser merge` reported missing, plus a new merge job
+#   --chunk C           rows per chunk (checkpoint unit), passed to `grouser run --chunk`
+#                       (default: the study's [run] chunk); results do not depend on it
 #   --throttle K        at most K shards run at once (--array=...%K)
 #   --cpus-per-task C   CPUs per shard and for the merge job (default 1)
 #   --out DIR           output directory (default ./runs/<study file name without extension>)
@@ -23,23 +42,25 @@
 #   --partition P       Slurm partition (default: the cluster's default partition)
 #   --time T            time limit per job, any sbatch --time format
 #   --dry-run           print the sbatch commands instead of running them
+# Exit status: 0 submitted (or printed); 1 sbatch failed or a file is missing; 2 bad usage.
 set -euo pipefail
 
 SCRIPT_DIR=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 REPO_ROOT=$(cd "$SCRIPT_DIR/../.." && pwd)
 
 usage() {
-  echo "usage: submit.sh STUDY SHARDS [--throttle K] [--cpus-per-task C] [--out DIR]" \
-    "[--grouser PATH] [--partition P] [--time T] [--dry-run]" >&2
+  echo "usage: submit.sh STUDY SHARDS [--only K1,K2,...] [--chunk C] [--throttle K]" \
+    "[--cpus-per-task C] [--out DIR] [--grouser PATH] [--partition P] [--time T] [--dry-run]" >&2
   exit 2
 }
 die() { echo "submit.sh: ERROR: $*" >&2; exit 1; }
+bad_usage() { echo "submit.sh: $*" >&2; usage; }
 
 positional=()
-THROTTLE='' CPUS=1 OUT='' GROUSER=${GROUSER_BIN:-} PARTITION='' TIME='' DRY_RUN=0
+THROTTLE='' CPUS=1 OUT='' GROUSER=${GROUSER_BIN:-} PARTITION='' TIME='' DRY_RUN=0 ONLY='' CHUNK=''
 while (($#)); do
   case $1 in
-    --throttle | --cpus-per-task | --out | --grouser | --partition | --time)
+    --throttle | --cpus-per-task | --out | --grouser | --partition | --time | --only | --chunk)
       (($# >= 2)) || { echo "submit.sh: $1 needs a value" >&2; usage; }
       case $1 in
         --throttle) THROTTLE=$2 ;;
@@ -48,9 +69,11 @@ while (($#)); do
         --grouser) GROUSER=$2 ;;
         --partition) PARTITION=$2 ;;
         --time) TIME=$2 ;;
+        --only) ONLY=$2 ;;
+        --chunk) CHUNK=$2 ;;
       esac
       shift 2 ;;
-    --throttle=* | --cpus-per-task=* | --out=* | --grouser=* | --partition=* | --time=*)
+    --throttle=* | --cpus-per-task=* | --out=* | --grouser=* | --partition=* | --time=* | --only=* | --chunk=*)
       set -- "${1%%=*}" "${1#*=}" "${@:2}" ;;
     --dry-run) DRY_RUN=1; shift ;;
     -h | --help) sed -n '2,/^set -euo/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;;
@@ -63,10 +86,25 @@ done
 STUDY=${positional[0]} SHARDS=${positional[1]}
 
 is_posint() { [[ $1 =~ ^[1-9][0-9]*$ ]]; }
-is_posint "$SHARDS" || die "SHARDS must be a positive integer, got '$SHARDS'"
-[[ -z $THROTTLE ]] || is_posint "$THROTTLE" || die "--throttle must be a positive integer, got '$THROTTLE'"
-is_posint "$CPUS" || die "--cpus-per-task must be a positive integer, got '$CPUS'"
-[[ -n $STUDY ]] || die "STUDY is empty"
+is_posint "$SHARDS" || bad_usage "SHARDS must be a positive integer, got '$SHARDS'"
+[[ -z $THROTTLE ]] || is_posint "$THROTTLE" || bad_usage "--throttle must be a positive integer, got '$THROTTLE'"
+is_posint "$CPUS" || bad_usage "--cpus-per-task must be a positive integer, got '$CPUS'"
+[[ -z $CHUNK ]] || is_posint "$CHUNK" || bad_usage "--chunk must be a positive integer, got '$CHUNK'"
+[[ -n $STUDY ]] || bad_usage "STUDY is empty"
+
+# --only K1,K2,...: 0-based shard ids, each < SHARDS; sorted, duplicates dropped.
+if [[ -n $ONLY ]]; then
+  [[ $ONLY =~ ^[0-9]+(,[0-9]+)*$ ]] ||
+    bad_usage "--only wants comma-separated shard indices like 1,3 (0-based), got '$ONLY'"
+  only_ids=()
+  IFS=, read -r -a only_raw <<<"$ONLY"
+  for k in "${only_raw[@]}"; do
+    k=$((10#$k))
+    ((k < SHARDS)) || bad_usage "--only: shard index $k is out of range for $SHARDS shards (0..$((SHARDS - 1)))"
+    only_ids+=("$k")
+  done
+  ONLY=$(printf '%s\n' "${only_ids[@]}" | sort -n -u | paste -sd, -)
+fi
 
 # Absolute paths, so that the jobs do not depend on their working directory.
 if [[ -e $STUDY ]]; then
@@ -96,7 +134,11 @@ fi
 shq() { local s=${1//\'/\'\\\'\'}; printf "'%s'" "$s"; }
 
 LOGDIR=$OUT/slurm
-array_spec=0-$((SHARDS - 1))${THROTTLE:+%$THROTTLE}
+if [[ -n $ONLY ]]; then
+  array_spec=$ONLY${THROTTLE:+%$THROTTLE}
+else
+  array_spec=0-$((SHARDS - 1))${THROTTLE:+%$THROTTLE}
+fi
 common=(--parsable --cpus-per-task="$CPUS")
 [[ -n $PARTITION ]] && common+=(--partition="$PARTITION")
 [[ -n $TIME ]] && common+=(--time="$TIME")
@@ -105,8 +147,9 @@ study_name=${study_name%.*}
 
 run_wrap="exec $(shq "$GROUSER") run $(shq "$STUDY")"
 # shellcheck disable=SC2016 # expanded by the job's shell, per array task
-run_wrap+=' --shard "$SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT"'
+run_wrap+=' --shard "$SLURM_ARRAY_TASK_ID/'"$SHARDS"'"'
 run_wrap+=" --out $(shq "$OUT")"
+[[ -z $CHUNK ]] || run_wrap+=" --chunk $CHUNK"
 array_cmd=(sbatch "${common[@]}" --job-name="grouser-run-$study_name" --array="$array_spec"
   --output="$LOGDIR/run-%A_%a.log" --wrap "$run_wrap")
 

@@ -28,10 +28,17 @@
 //! resisting (θ_en, θ_ex, c) and never taking both entries of an identity-linked pair
 //! (a1/a2, n0/n1, K_p/K_c, whose relative rows are identical), no admissible set lands more
 //! than 9 of its 12 predicted entries within 5 %, and the default set is among the large
-//! majority that reach 9. Without that restriction a set can report "11 of 12" only by moving
-//! θ_en and c into the calibration set, where they still miss: counting predicted hits is
-//! gameable, counting the whole table is not (16 of 19 nonzero entries within 5 % either
-//! way).
+//! majority that reach 9. Without that restriction a set can report "11 of 12" by moving
+//! θ_en and c into the calibration set: counting predicted hits is gameable, counting the
+//! whole table is not (16 of 19 nonzero entries within 5 % either way, and no 7-entry set of
+//! any kind does better; a test checks this).
+//!
+//! ## Measured at the default set
+//! Weights 2.14, 0.294, 2.82 (NOTES.md's 1.07, 0.15, 1.41 in units of T²/m); 9 of the 12
+//! predicted nonzero entries within 5 %, θ_en (0.817×) and c (1.13×) within 2×, θ_ex with
+//! the wrong sign (−1.30×); signs agree for 21 of 22 entries (literal: 18); Spearman ρ of
+//! the signed values 0.880 (literal: 0.614), of |values| 0.995 (literal: 0.938). The literal
+//! reading's magnitudes are off by a median 14× (0.46× for k_x to 104× for c).
 //!
 //! ## Finite-difference accuracy
 //! Each reading is run through `local_analysis` (AD, central differences with step
@@ -1014,7 +1021,8 @@ pub fn render_markdown(r: &Reproduction) -> String {
          term's contribution to ∂p/∂θ_ex (w_n·D_n = {}) outweighs the shear term's \
          (w_s·D_s = {}; the grouser term contributes {}). The paper's {} would need \
          w_s = {} with the other weights kept, which would put ∂p/∂k_x (reached only through \
-         the shear term) at {}× the paper's value: no positive weights fit both.",
+         the shear term) at {}× the paper's value: re-weighting cannot fix θ_ex without breaking \
+         an entry that now fits.",
         list(&wrong_sign),
         sci(w.normal * dn),
         sci(w.shear * ds),
@@ -1213,13 +1221,13 @@ mod tests {
                 e.key, e.best.ad, e.paper
             );
         }
-        // Measured: 0.880 (NOTES.md: about 0.88).
+        // Measured: 0.880 (NOTES.md: about 0.88); of |values|: 0.995.
         assert!(r.best.spearman >= 0.85, "Spearman {}", r.best.spearman);
     }
 
     #[test]
     fn literal_spearman_is_moderate() {
-        // Measured: see the module docs / report (NOTES.md: about 0.6).
+        // Measured: 0.614 (NOTES.md: about 0.6); of |values|: 0.938.
         let r = default_run();
         assert!(
             (0.3..=0.8).contains(&r.literal.spearman),
@@ -1321,12 +1329,6 @@ mod tests {
             seen.insert(c.to_vec());
         });
         assert_eq!((n, seen.len()), (10, 10));
-    }
-
-    #[test]
-    fn zz_dump() {
-        let r = default_run();
-        eprintln!("{}\n=====\n{}", render_terminal(r), render_markdown(r));
     }
 
     #[test]

@@ -247,9 +247,26 @@ fn finish_outputs(study: &Study, model: &dyn Model, root: &Path, chunk_dirs: &[P
             output::assemble(chunk_dirs, n_chunks, &root.join("trajectories.parquet"), md.clone(), true)?;
         }
     }
-    if let Some(opts) = &study.analyses.local {
-        let r = local_analysis(model, &study.base.values, &study.base.uncertainty, opts).map_err(|e| Fail(1, format!("error: the base point cannot be evaluated: {e}")))?;
-        output::tables::write_local(&root.join("local.parquet"), model, &r, md)?;
+    let local = match &study.analyses.local {
+        Some(opts) => {
+            let r = local_analysis(model, &study.base.values, &study.base.uncertainty, opts).map_err(|e| Fail(1, format!("error: the base point cannot be evaluated: {e}")))?;
+            output::tables::write_local(&root.join("local.parquet"), model, &r, md.clone())?;
+            Some(r)
+        }
+        None => None,
+    };
+    let wants_global = study.analyses.sobol.is_some() || study.analyses.morris || study.analyses.regression || study.analyses.dgsm || study.analyses.pce.is_some();
+    if wants_global && n_chunks > 0 {
+        let ev = output::global::read_evaluated(&root.join("samples.parquet"), study, model)?;
+        let res = grouser::runner::analyze::analyze(study, model, &ev, local.as_ref());
+        for w in &res.warnings {
+            eprintln!("warning: {w}");
+        }
+        let files = output::global::write_global(root, &res, &md)?;
+        if let Some(&k) = study.outputs.first() {
+            eprint!("{}", output::global::render_rankings(&res, model.outputs()[k].key));
+        }
+        eprintln!("wrote {}", files.join(", "));
     }
     Ok(())
 }
@@ -332,6 +349,16 @@ fn cmd_merge(out: &Path, dirs: &[PathBuf]) -> Result<u8, Fail> {
 }
 
 fn cmd_reproduce(write: Option<PathBuf>) -> Result<u8, Fail> {
-    let _ = write;
-    Err(Fail(1, "error: reproduce is not wired yet".into()))
+    use grouser::analysis::reproduction;
+    let r = reproduction::try_reproduce(&reproduction::DEFAULT_CALIBRATION).map_err(|e| Fail(1, format!("error: {e}")))?;
+    print!("{}", reproduction::render_terminal(&r));
+    if let Some(path) = write {
+        let text = reproduction::render_markdown(&r);
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir)?;
+        }
+        std::fs::write(&path, text)?;
+        eprintln!("wrote {}", path.display());
+    }
+    Ok(0)
 }

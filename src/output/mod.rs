@@ -9,6 +9,7 @@
 //! goes into a Parquet file: that is the run log's job, so the bytes depend only on the
 //! study.
 
+pub mod global;
 pub mod tables;
 
 use crate::model::Model;

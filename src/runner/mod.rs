@@ -9,6 +9,8 @@
 //! thread count, the order chunks finish in, or the shard split; `output` assembles the
 //! final files with row groups that do not depend on the chunk size either.
 
+pub mod analyze;
+
 use crate::model::Model;
 use crate::sampling::designs::Design;
 use crate::study::Study;

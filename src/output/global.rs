@@ -1,0 +1,172 @@
+//! Global-analysis tables: tidy long-format Parquet files (`sobol.parquet`,
+//! `morris.parquet`, `regression.parquet`, `dgsm.parquet`, `pce.parquet`, `active.parquet`
+//! with columns output, parameter, index, estimate, ci_low, ci_high, n_used, method),
+//! `convergence.parquet`, `rankings.parquet` and `agreement.parquet`; reading a samples file
+//! back into the runner's plain columns; and the terminal ranking table.
+
+use super::{pl, read, write_atomic};
+use crate::model::Model;
+use crate::runner::analyze::{Evaluated, GlobalResults, Tidy};
+use crate::study::Study;
+use polars::prelude::*;
+use std::fmt::Write as _;
+use std::io;
+use std::path::Path;
+
+fn f64_col(df: &DataFrame, name: &str) -> io::Result<Vec<f64>> {
+    let c = df.column(name).map_err(pl)?.f64().map_err(pl)?;
+    Ok(c.iter().map(|v| v.unwrap_or(f64::NAN)).collect())
+}
+
+/// Read the columns the analyses need from a samples file.
+pub fn read_evaluated(path: &Path, study: &Study, model: &dyn Model) -> io::Result<Evaluated> {
+    let df = read(path)?;
+    let inputs = study
+        .inputs
+        .iter()
+        .map(|i| f64_col(&df, &study.registry.specs[i.param].column()))
+        .collect::<io::Result<Vec<_>>>()?;
+    let outputs = study
+        .outputs
+        .iter()
+        .map(|&k| f64_col(&df, &model.outputs()[k].column()))
+        .collect::<io::Result<Vec<_>>>()?;
+    let st = df.column("status").map_err(pl)?.str().map_err(pl)?;
+    let valid = st.iter().map(|s| s == Some(crate::runner::STATUS_OK)).collect();
+    Ok(Evaluated { inputs, outputs, valid })
+}
+
+fn tidy_frame(rows: &[Tidy]) -> io::Result<DataFrame> {
+    let cols = vec![
+        Column::new("output".into(), rows.iter().map(|r| r.output.clone()).collect::<Vec<_>>()),
+        Column::new("parameter".into(), rows.iter().map(|r| r.parameter.clone()).collect::<Vec<_>>()),
+        Column::new("index".into(), rows.iter().map(|r| r.index.clone()).collect::<Vec<_>>()),
+        Column::new("estimate".into(), rows.iter().map(|r| r.estimate).collect::<Vec<_>>()),
+        Column::new("ci_low".into(), rows.iter().map(|r| r.ci_low).collect::<Vec<_>>()),
+        Column::new("ci_high".into(), rows.iter().map(|r| r.ci_high).collect::<Vec<_>>()),
+        Column::new("n_used".into(), rows.iter().map(|r| r.n_used).collect::<Vec<_>>()),
+        Column::new("method".into(), rows.iter().map(|r| r.method.clone()).collect::<Vec<_>>()),
+    ];
+    DataFrame::new(rows.len(), cols).map_err(pl)
+}
+
+/// Write every non-empty table of `res` into `dir`. Returns the file names written.
+pub fn write_global(dir: &Path, res: &GlobalResults, md: &[(String, String)]) -> io::Result<Vec<String>> {
+    let mut written = Vec::new();
+    for (name, rows) in [
+        ("sobol", &res.sobol),
+        ("morris", &res.morris),
+        ("regression", &res.regression),
+        ("dgsm", &res.dgsm),
+        ("pce", &res.pce),
+        ("active", &res.active),
+    ] {
+        if rows.is_empty() {
+            continue;
+        }
+        let mut df = tidy_frame(rows)?;
+        let f = format!("{name}.parquet");
+        write_atomic(&dir.join(&f), &mut df, Some(md.to_vec()))?;
+        written.push(f);
+    }
+    if !res.convergence.is_empty() {
+        let c = &res.convergence;
+        let mut df = DataFrame::new(
+            c.len(),
+            vec![
+                Column::new("output".into(), c.iter().map(|r| r.output.clone()).collect::<Vec<_>>()),
+                Column::new("parameter".into(), c.iter().map(|r| r.parameter.clone()).collect::<Vec<_>>()),
+                Column::new("index".into(), c.iter().map(|r| r.index.clone()).collect::<Vec<_>>()),
+                Column::new("n_base".into(), c.iter().map(|r| r.n_base).collect::<Vec<_>>()),
+                Column::new("estimate".into(), c.iter().map(|r| r.estimate).collect::<Vec<_>>()),
+                Column::new("ci_low".into(), c.iter().map(|r| r.ci_low).collect::<Vec<_>>()),
+                Column::new("ci_high".into(), c.iter().map(|r| r.ci_high).collect::<Vec<_>>()),
+                Column::new("converged".into(), c.iter().map(|r| r.converged).collect::<Vec<_>>()),
+            ],
+        )
+        .map_err(pl)?;
+        let mut md = md.to_vec();
+        md.push(("grouser.convergence_rule".into(), crate::runner::analyze::CONVERGENCE_RULE.into()));
+        write_atomic(&dir.join("convergence.parquet"), &mut df, Some(md))?;
+        written.push("convergence.parquet".into());
+    }
+    if !res.rankings.is_empty() {
+        let r = &res.rankings;
+        let mut df = DataFrame::new(
+            r.len(),
+            vec![
+                Column::new("output".into(), r.iter().map(|x| x.output.clone()).collect::<Vec<_>>()),
+                Column::new("parameter".into(), r.iter().map(|x| x.parameter.clone()).collect::<Vec<_>>()),
+                Column::new("measure".into(), r.iter().map(|x| x.measure.clone()).collect::<Vec<_>>()),
+                Column::new("value".into(), r.iter().map(|x| x.value).collect::<Vec<_>>()),
+                Column::new("rank".into(), r.iter().map(|x| x.rank).collect::<Vec<_>>()),
+            ],
+        )
+        .map_err(pl)?;
+        write_atomic(&dir.join("rankings.parquet"), &mut df, Some(md.to_vec()))?;
+        written.push("rankings.parquet".into());
+    }
+    if !res.agreement.is_empty() {
+        let a = &res.agreement;
+        let mut df = DataFrame::new(
+            a.len(),
+            vec![
+                Column::new("output".into(), a.iter().map(|x| x.output.clone()).collect::<Vec<_>>()),
+                Column::new("measure_a".into(), a.iter().map(|x| x.measure_a.clone()).collect::<Vec<_>>()),
+                Column::new("measure_b".into(), a.iter().map(|x| x.measure_b.clone()).collect::<Vec<_>>()),
+                Column::new("spearman".into(), a.iter().map(|x| x.spearman).collect::<Vec<_>>()),
+                Column::new("kendall".into(), a.iter().map(|x| x.kendall).collect::<Vec<_>>()),
+                Column::new("top3_overlap".into(), a.iter().map(|x| x.top3_overlap).collect::<Vec<_>>()),
+            ],
+        )
+        .map_err(pl)?;
+        write_atomic(&dir.join("agreement.parquet"), &mut df, Some(md.to_vec()))?;
+        written.push("agreement.parquet".into());
+    }
+    Ok(written)
+}
+
+/// The local-versus-global ranking table for one output, for the terminal.
+pub fn render_rankings(res: &GlobalResults, output: &str) -> String {
+    let measures: Vec<String> = {
+        let mut m: Vec<String> = Vec::new();
+        for r in res.rankings.iter().filter(|r| r.output == output) {
+            if !m.contains(&r.measure) {
+                m.push(r.measure.clone());
+            }
+        }
+        m
+    };
+    if measures.is_empty() {
+        return String::new();
+    }
+    let mut params: Vec<String> = Vec::new();
+    for r in res.rankings.iter().filter(|r| r.output == output && r.measure == measures[measures.len() - 1]) {
+        params.push(r.parameter.clone());
+    }
+    let mut s = String::new();
+    let _ = writeln!(s, "rankings for {output} (value [rank]); parameters ordered by {}", measures[measures.len() - 1]);
+    let _ = write!(s, "{:<10}", "parameter");
+    for m in &measures {
+        let _ = write!(s, " {:>22}", m);
+    }
+    let _ = writeln!(s);
+    for p in &params {
+        let _ = write!(s, "{p:<10}");
+        for m in &measures {
+            match res.rankings.iter().find(|r| r.output == output && &r.parameter == p && &r.measure == m) {
+                Some(r) => {
+                    let _ = write!(s, " {:>17.3e} [{:>2}]", r.value, r.rank);
+                }
+                None => {
+                    let _ = write!(s, " {:>22}", "-");
+                }
+            }
+        }
+        let _ = writeln!(s);
+    }
+    for a in res.agreement.iter().filter(|a| a.output == output) {
+        let _ = writeln!(s, "  {} vs {}: Spearman {:.3}, Kendall {:.3}, top-3 overlap {:.2}", a.measure_a, a.measure_b, a.spearman, a.kendall, a.top3_overlap);
+    }
+    s
+}

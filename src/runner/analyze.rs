@@ -1,0 +1,448 @@
+//! Runs the global analyses a study asks for on its evaluated rows (Sobol' with bootstrap
+//! and convergence, Morris, regression, DGSM and active subspaces from exact gradients,
+//! PCE) and the local-versus-global rankings, producing tidy long-format rows. Knows no
+//! file format: `output` reads the rows and writes the tables.
+
+use crate::analysis::global::{active, dgsm, morris, pce, rank, regression, sobol};
+use crate::analysis::local::{LocalOptions, LocalResult, local_analysis};
+use crate::model::Model;
+use crate::sampling::distributions::Distribution;
+use crate::study::{DesignSpec, Study};
+
+/// The evaluated rows of a study, as plain columns.
+#[derive(Debug, Clone, Default)]
+pub struct Evaluated {
+    /// Physical values of each varied input, per row.
+    pub inputs: Vec<Vec<f64>>,
+    /// Each kept output per row (NaN where the row failed).
+    pub outputs: Vec<Vec<f64>>,
+    /// Row status is ok.
+    pub valid: Vec<bool>,
+}
+
+/// One estimate in tidy long format: easy to pivot in polars and pandas.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tidy {
+    pub output: String,
+    pub parameter: String,
+    pub index: String,
+    pub estimate: f64,
+    pub ci_low: Option<f64>,
+    pub ci_high: Option<f64>,
+    pub n_used: u64,
+    pub method: String,
+}
+
+/// One point of a convergence study (indices on nested subsets of the Sobol' design).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Convergence {
+    pub output: String,
+    pub parameter: String,
+    pub index: String,
+    pub n_base: u64,
+    pub estimate: f64,
+    pub ci_low: f64,
+    pub ci_high: f64,
+    /// Whether the rule holds at this N (see `CONVERGENCE_RULE`).
+    pub converged: bool,
+}
+
+/// The stated rule for "N is large enough".
+pub const CONVERGENCE_RULE: &str = "every ST has a 95 % bootstrap half-width below 10 % of the largest ST of that output (SALib #373's rule of thumb)";
+
+/// One ranking entry.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Ranking {
+    pub output: String,
+    pub parameter: String,
+    pub measure: String,
+    pub value: f64,
+    /// 1 = most influential (by |value|).
+    pub rank: u32,
+}
+
+/// Agreement of two rankings of one output.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Agreement {
+    pub output: String,
+    pub measure_a: String,
+    pub measure_b: String,
+    pub spearman: f64,
+    pub kendall: f64,
+    pub top3_overlap: f64,
+}
+
+/// Everything the global analyses produced.
+#[derive(Debug, Clone, Default)]
+pub struct GlobalResults {
+    pub sobol: Vec<Tidy>,
+    pub morris: Vec<Tidy>,
+    pub regression: Vec<Tidy>,
+    pub dgsm: Vec<Tidy>,
+    pub pce: Vec<Tidy>,
+    pub active: Vec<Tidy>,
+    pub convergence: Vec<Convergence>,
+    pub rankings: Vec<Ranking>,
+    pub agreement: Vec<Agreement>,
+    pub warnings: Vec<String>,
+}
+
+fn opt(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
+fn tidy(output: &str, parameter: &str, index: &str, e: &crate::analysis::global::stats::Estimate, n: usize, method: &str) -> Tidy {
+    Tidy {
+        output: output.into(),
+        parameter: parameter.into(),
+        index: index.into(),
+        estimate: e.value,
+        ci_low: opt(e.ci_low),
+        ci_high: opt(e.ci_high),
+        n_used: n as u64,
+        method: method.into(),
+    }
+}
+
+fn plain(output: &str, parameter: &str, index: &str, v: f64, n: usize, method: &str) -> Tidy {
+    Tidy {
+        output: output.into(),
+        parameter: parameter.into(),
+        index: index.into(),
+        estimate: v,
+        ci_low: None,
+        ci_high: None,
+        n_used: n as u64,
+        method: method.into(),
+    }
+}
+
+/// Rows of the design that are independent random points (for regression, PCE, DGSM):
+/// all rows, or the A and B blocks of a Saltelli design.
+fn random_rows(study: &Study, n_rows: usize) -> Vec<usize> {
+    match study.design {
+        DesignSpec::Saltelli { second_order, .. } => {
+            let d = study.inputs.len();
+            let step = if second_order { 2 * d + 2 } else { d + 2 };
+            (0..n_rows).filter(|i| i % step == 0 || i % step == step - 1).collect()
+        }
+        DesignSpec::MonteCarlo { .. } | DesignSpec::LatinHypercube { .. } | DesignSpec::Sobol { .. } => (0..n_rows).collect(),
+        _ => Vec::new(),
+    }
+}
+
+/// Total derivatives of every kept output with respect to each varied input at `x`, by AD
+/// through the model and central differences through derived-parameter expressions.
+fn gradient(study: &Study, model: &dyn Model, x: &[f64]) -> Option<Vec<Vec<f64>>> {
+    let m = model.outputs().len();
+    let mut partial = vec![vec![0.0; m]; study.registry.len()];
+    let mut needed: Vec<usize> = study.inputs.iter().map(|i| i.param).collect();
+    needed.extend(study.derived.iter().map(|d| d.param));
+    for &k in &needed {
+        match model.derivative(x, k, &mut partial[k]) {
+            Some(Ok(())) => {}
+            _ => return None,
+        }
+    }
+    let mut g = vec![vec![0.0; study.inputs.len()]; study.outputs.len()];
+    for (i, inp) in study.inputs.iter().enumerate() {
+        // dx_d/dx_i for each derived d, by central differences on the expressions.
+        let mut dd = vec![0.0; study.derived.len()];
+        if !study.derived.is_empty() {
+            let h = 1e-6 * x[inp.param].abs().max(1e-6);
+            let eval = |v: f64| -> Option<Vec<f64>> {
+                let mut y = x.to_vec();
+                y[inp.param] = v;
+                for d in &study.derived {
+                    y[d.param] = d.eval(study.registry, &y).ok()?;
+                }
+                Some(study.derived.iter().map(|d| y[d.param]).collect())
+            };
+            let (up, dn) = (eval(x[inp.param] + h)?, eval(x[inp.param] - h)?);
+            for (j, v) in dd.iter_mut().enumerate() {
+                *v = (up[j] - dn[j]) / (2.0 * h);
+            }
+        }
+        for (o, &k) in study.outputs.iter().enumerate() {
+            let mut total = partial[inp.param][k];
+            for (j, d) in study.derived.iter().enumerate() {
+                total += partial[d.param][k] * dd[j];
+            }
+            g[o][i] = total;
+        }
+    }
+    Some(g)
+}
+
+fn germ(dist: &Distribution) -> Option<pce::Germ> {
+    match *dist {
+        Distribution::Uniform { low, high } => Some(pce::Germ::Uniform { low, high }),
+        Distribution::Normal { mean, sd } => Some(pce::Germ::Normal { mean, sd }),
+        _ => None,
+    }
+}
+
+/// Run the analyses `study` asks for. `local` is the local analysis at the base point, when
+/// one was computed.
+pub fn analyze(study: &Study, model: &dyn Model, ev: &Evaluated, local: Option<&LocalResult>) -> GlobalResults {
+    let mut res = GlobalResults::default();
+    let names: Vec<&str> = study.inputs.iter().map(|i| study.registry.specs[i.param].key).collect();
+    let outs: Vec<&str> = study.outputs.iter().map(|&k| model.outputs()[k].key).collect();
+    let d = names.len();
+    let n_rows = ev.valid.len();
+    let seed = study.seed;
+
+    // Sobol' indices and convergence.
+    if let (Some(spec), DesignSpec::Saltelli { n, second_order }) = (&study.analyses.sobol, &study.design) {
+        let layout = sobol::SaltelliLayout { n: *n as usize, d, second_order: *second_order };
+        for (o, y) in outs.iter().zip(&ev.outputs) {
+            let opts = sobol::SobolOptions { bootstrap: spec.bootstrap, confidence: spec.confidence, seed };
+            match sobol::sobol(&layout, y, &ev.valid, &opts) {
+                Ok(r) => {
+                    if r.zero_variance {
+                        res.warnings.push(format!("output {o} has zero variance over the design: its Sobol' indices are 0 by definition"));
+                    }
+                    if r.n_dropped > 0 {
+                        res.warnings.push(format!("output {o}: {} of {} base rows dropped from every index because one of their rows failed", r.n_dropped, r.n_dropped + r.n_used));
+                    }
+                    for (i, p) in names.iter().enumerate() {
+                        res.sobol.push(tidy(o, p, "S1", &r.s1[i], r.n_used, "saltelli-2010"));
+                        res.sobol.push(tidy(o, p, "S1", &r.s1_janon[i], r.n_used, "janon-2014"));
+                        res.sobol.push(tidy(o, p, "ST", &r.st[i], r.n_used, "jansen-1999"));
+                    }
+                    for s2 in &r.s2 {
+                        res.sobol.push(tidy(o, &format!("{}:{}", names[s2.j], names[s2.k]), "S2", &s2.estimate, r.n_used, "saltelli-2002"));
+                    }
+                }
+                Err(e) => res.warnings.push(format!("output {o}: Sobol' indices not computed: {e}")),
+            }
+            // Nested subsets: N/2^k base rows (the first 2^m Sobol' points are a net).
+            let mut nb = 64usize.min(*n as usize);
+            while nb <= *n as usize {
+                let sub = sobol::SaltelliLayout { n: nb, d, second_order: *second_order };
+                let rows = nb * sub.step();
+                let opts = sobol::SobolOptions { bootstrap: spec.bootstrap.max(50), confidence: spec.confidence, seed };
+                if let Ok(r) = sobol::sobol(&sub, &y[..rows], &ev.valid[..rows], &opts) {
+                    let max_st = r.st.iter().map(|e| e.value).fold(0.0f64, f64::max);
+                    let ok = r.st.iter().all(|e| (e.ci_high - e.ci_low) / 2.0 < 0.1 * max_st);
+                    for (i, p) in names.iter().enumerate() {
+                        for (idx, e) in [("S1", &r.s1[i]), ("ST", &r.st[i])] {
+                            res.convergence.push(Convergence {
+                                output: o.to_string(),
+                                parameter: p.to_string(),
+                                index: idx.into(),
+                                n_base: nb as u64,
+                                estimate: e.value,
+                                ci_low: e.ci_low,
+                                ci_high: e.ci_high,
+                                converged: ok,
+                            });
+                        }
+                    }
+                }
+                if nb == *n as usize {
+                    break;
+                }
+                nb = (nb * 2).min(*n as usize);
+            }
+        }
+    }
+
+    // Morris.
+    if let (true, DesignSpec::Morris { trajectories, levels }) = (study.analyses.morris, &study.design) {
+        // Morris needs the unit-space grid points: rebuild them from the design.
+        if let Ok(design) = study.design.build(d, seed) {
+            let mut x = vec![0.0; n_rows * d];
+            for i in 0..n_rows {
+                design.point(i as u64, &mut x[i * d..(i + 1) * d]);
+            }
+            let _ = levels;
+            for (o, y) in outs.iter().zip(&ev.outputs) {
+                let opts = morris::MorrisOptions { bootstrap: 100, confidence: 0.95, seed };
+                match morris::morris(&x, y, &ev.valid, *trajectories as usize, d, &opts) {
+                    Ok(r) => {
+                        for (i, p) in names.iter().enumerate() {
+                            res.morris.push(plain(o, p, "mu", r.mu[i], r.n_effects[i], "morris-1991"));
+                            res.morris.push(tidy(o, p, "mu_star", &r.mu_star_ci[i], r.n_effects[i], "campolongo-2007"));
+                            res.morris.push(plain(o, p, "sigma", r.sigma[i], r.n_effects[i], "morris-1991"));
+                        }
+                    }
+                    Err(e) => res.warnings.push(format!("output {o}: Morris not computed: {e}")),
+                }
+            }
+        }
+    }
+
+    let rows = random_rows(study, n_rows);
+    let used: Vec<usize> = rows.iter().copied().filter(|&i| ev.valid[i]).collect();
+    let xmat: Vec<f64> = used.iter().flat_map(|&i| ev.inputs.iter().map(move |c| c[i])).collect();
+
+    // Regression-based measures.
+    if study.analyses.regression && used.len() > d + 1 {
+        for (o, y) in outs.iter().zip(&ev.outputs) {
+            let yv: Vec<f64> = used.iter().map(|&i| y[i]).collect();
+            match (regression::src(&xmat, &yv, used.len(), d), regression::srrc(&xmat, &yv, used.len(), d), regression::prcc(&xmat, &yv, used.len(), d)) {
+                (Ok(s), Ok(sr), Ok(pr)) => {
+                    for (i, p) in names.iter().enumerate() {
+                        res.regression.push(plain(o, p, "SRC", s.coefficients[i], used.len(), "src"));
+                        res.regression.push(plain(o, p, "SRRC", sr.coefficients[i], used.len(), "srrc"));
+                        res.regression.push(plain(o, p, "PRCC", pr[i], used.len(), "prcc"));
+                    }
+                    res.regression.push(plain(o, "", "R2", s.r2, used.len(), "src"));
+                    res.regression.push(plain(o, "", "R2", sr.r2, used.len(), "srrc"));
+                }
+                _ => res.warnings.push(format!("output {o}: regression not computed (degenerate inputs)")),
+            }
+        }
+    }
+
+    // DGSM and active subspaces from exact gradients (no extra model runs for the model,
+    // central differences through derived expressions).
+    if study.analyses.dgsm && !used.is_empty() {
+        let mut grads: Vec<Vec<f64>> = vec![Vec::with_capacity(used.len() * d); outs.len()];
+        let mut gvalid = Vec::with_capacity(used.len());
+        let mut x = vec![0.0; study.registry.len()];
+        for &r in &used {
+            x.copy_from_slice(&study.base.values);
+            for (inp, col) in study.inputs.iter().zip(&ev.inputs) {
+                x[inp.param] = col[r];
+            }
+            for dv in &study.derived {
+                x[dv.param] = dv.eval(study.registry, &x).unwrap_or(f64::NAN);
+            }
+            match gradient(study, model, &x) {
+                Some(g) => {
+                    for (o, go) in g.iter().enumerate() {
+                        grads[o].extend(go);
+                    }
+                    gvalid.push(true);
+                }
+                None => {
+                    for gr in grads.iter_mut() {
+                        gr.extend(std::iter::repeat_n(0.0, d));
+                    }
+                    gvalid.push(false);
+                }
+            }
+        }
+        for (o, name) in outs.iter().enumerate() {
+            let yv: Vec<f64> = used.iter().map(|&i| ev.outputs[o][i]).collect();
+            let var = crate::analysis::global::stats::variance(&yv, 0);
+            if let Ok(r) = dgsm::dgsm(&grads[o], &gvalid, used.len(), d) {
+                for (i, p) in names.iter().enumerate() {
+                    res.dgsm.push(Tidy {
+                        output: name.to_string(),
+                        parameter: p.to_string(),
+                        index: "nu".into(),
+                        estimate: r.nu[i],
+                        ci_low: opt(r.nu[i] - 1.96 * r.nu_se[i]),
+                        ci_high: opt(r.nu[i] + 1.96 * r.nu_se[i]),
+                        n_used: r.n_used as u64,
+                        method: "sobol-kucherenko-2009".into(),
+                    });
+                    if let Some(g) = germ(&study.inputs[i].dist) {
+                        if let Ok(b) = dgsm::total_index_bound(r.nu[i], &g, var) {
+                            res.dgsm.push(plain(name, p, "ST_upper_bound", b, r.n_used, "sobol-kucherenko-2009"));
+                        }
+                    }
+                }
+            }
+            // Active subspace on inputs scaled by their standard deviations.
+            let sds: Vec<f64> = study.inputs.iter().map(|i| i.dist.variance().sqrt()).collect();
+            let scaled: Vec<f64> = grads[o].chunks(d).flat_map(|g| g.iter().zip(&sds).map(|(a, s)| a * s).collect::<Vec<_>>()).collect();
+            if let Ok(a) = active::active_subspace(&scaled, &gvalid, used.len(), d) {
+                for (k, ev_k) in a.eigenvalues.iter().enumerate() {
+                    res.active.push(plain(name, "", &format!("eigenvalue_{}", k + 1), *ev_k, a.n_used, "constantine-2015"));
+                    for (i, p) in names.iter().enumerate() {
+                        res.active.push(plain(name, p, &format!("eigenvector_{}", k + 1), a.eigenvectors[k][i], a.n_used, "constantine-2015"));
+                    }
+                }
+            }
+        }
+    }
+
+    // PCE.
+    if let Some(spec) = &study.analyses.pce {
+        let germs: Option<Vec<pce::Germ>> = study.inputs.iter().map(|i| germ(&i.dist)).collect();
+        if let Some(germs) = germs {
+            for (o, name) in outs.iter().enumerate() {
+                let yv: Vec<f64> = used.iter().map(|&i| ev.outputs[o][i]).collect();
+                match pce::fit_pce(&xmat, &yv, used.len(), &germs, &pce::PceOptions { degree: spec.degree, q_norm: spec.q_norm }) {
+                    Ok(p) => {
+                        let s = p.sobol();
+                        for (i, pn) in names.iter().enumerate() {
+                            res.pce.push(plain(name, pn, "S1", s.s1[i], p.n_train, "pce-sudret-2008"));
+                            res.pce.push(plain(name, pn, "ST", s.st[i], p.n_train, "pce-sudret-2008"));
+                        }
+                        res.pce.push(plain(name, "", "loo_error", p.loo_error, p.n_train, "blatman-sudret-2010"));
+                    }
+                    Err(e) => res.warnings.push(format!("output {name}: PCE not fitted: {e}")),
+                }
+            }
+        }
+    }
+
+    // Local versus global rankings.
+    let computed;
+    let local = match local {
+        Some(l) => Some(l),
+        None => {
+            computed = local_analysis(model, &study.base.values, &study.base.uncertainty, &LocalOptions { eq17_outputs: vec![], ..LocalOptions::default() }).ok();
+            computed.as_ref()
+        }
+    };
+    for (o, &ko) in study.outputs.iter().enumerate() {
+        let name = outs[o];
+        let mut measures: Vec<(String, Vec<f64>)> = Vec::new();
+        if let Some(l) = local {
+            let der: Vec<f64> = study.inputs.iter().map(|i| l.row(i.param, ko).derivative()).collect();
+            let el: Vec<f64> = study.inputs.iter().map(|i| l.row(i.param, ko).elasticity.unwrap_or(0.0)).collect();
+            let contrib: Vec<f64> = study.inputs.iter().zip(&der).map(|(i, g)| (g * i.dist.variance().sqrt()).abs()).collect();
+            let total: f64 = contrib.iter().map(|c| c * c).sum();
+            let fosm: Vec<f64> = contrib.iter().map(|c| if total > 0.0 { c * c / total } else { 0.0 }).collect();
+            measures.push(("local_derivative".into(), der));
+            measures.push(("elasticity".into(), el));
+            measures.push(("uncertainty_contribution".into(), contrib));
+            measures.push(("fosm_share".into(), fosm));
+        }
+        let pick = |rows: &[Tidy], index: &str, method: &str| -> Option<Vec<f64>> {
+            let v: Vec<f64> = names.iter().filter_map(|p| rows.iter().find(|t| t.output == name && t.parameter == *p && t.index == index && t.method == method).map(|t| t.estimate)).collect();
+            (v.len() == d).then_some(v)
+        };
+        if let Some(v) = pick(&res.sobol, "S1", "saltelli-2010") {
+            measures.push(("S1".into(), v));
+        }
+        if let Some(v) = pick(&res.sobol, "ST", "jansen-1999") {
+            measures.push(("ST".into(), v));
+        }
+        if let Some(v) = pick(&res.dgsm, "ST_upper_bound", "sobol-kucherenko-2009") {
+            measures.push(("DGSM_bound".into(), v));
+        }
+        if let Some(v) = pick(&res.pce, "ST", "pce-sudret-2008") {
+            measures.push(("PCE_ST".into(), v));
+        }
+        if let Some(v) = pick(&res.morris, "mu_star", "campolongo-2007") {
+            measures.push(("mu_star".into(), v));
+        }
+        for (m, vals) in &measures {
+            let order = rank::rank_by_abs_desc(vals);
+            for (r, &i) in order.iter().enumerate() {
+                res.rankings.push(Ranking { output: name.into(), parameter: names[i].into(), measure: m.clone(), value: vals[i], rank: r as u32 + 1 });
+            }
+        }
+        let reference = measures.iter().position(|(m, _)| m == "ST").or_else(|| measures.iter().position(|(m, _)| m == "mu_star"));
+        if let Some(r) = reference {
+            let (rname, rvals) = measures[r].clone();
+            let ra: Vec<f64> = rvals.iter().map(|v| v.abs()).collect();
+            for (m, vals) in &measures {
+                if *m == rname {
+                    continue;
+                }
+                let a: Vec<f64> = vals.iter().map(|v| v.abs()).collect();
+                let (Ok(sp), Ok(kt), Ok(top)) = (rank::spearman(&a, &ra), rank::kendall_tau_b(&a, &ra), rank::top_k_overlap(&a, &ra, 3.min(d))) else { continue };
+                res.agreement.push(Agreement { output: name.into(), measure_a: m.clone(), measure_b: rname.clone(), spearman: sp, kendall: kt, top3_overlap: top });
+            }
+        }
+    }
+    res
+}
