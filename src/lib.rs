@@ -6,10 +6,10 @@
 //! (study files: the only module that knows TOML), `runner` (parallel deterministic
 //! evaluation, checkpoints, shards), `output` (Parquet: the only module that knows polars).
 
-pub mod model;
-pub mod params;
 pub mod analysis;
+pub mod model;
+pub mod output;
+pub mod params;
+pub mod runner;
 pub mod sampling;
 pub mod study;
-pub mod output;
-pub mod runner;

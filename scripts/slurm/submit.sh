@@ -24,7 +24,8 @@
 # and --out (all shards, or just the unfinished ones with --only K1,K2) therefore resumes:
 # committed chunks are skipped and only the rest is evaluated (the shard's run.log line
 # then shows resumed=ROWS > 0). A shard that already finished is skipped almost at once.
-# The chunk size of the existing checkpoints wins over a different --chunk. A different
+# Without --chunk, a (re)submission into an OUT that already holds shards uses their chunk
+# size, and a different --chunk is refused (one merge needs one chunk size). A different
 # --out starts from scratch; a changed study file is refused (grouser exits 1), so keep
 # the study file unchanged between the runs. A job requeued by Slurm (--requeue,
 # pre-emption with requeue) reruns the same command and so resumes the same way.
@@ -134,6 +135,27 @@ fi
 shq() { local s=${1//\'/\'\\\'\'}; printf "'%s'" "$s"; }
 
 LOGDIR=$OUT/slurm
+# One chunk size per sharded run: the merge takes chunk K of the study from whichever shard
+# holds it, so every shard of OUT must use the same chunk size. Shards already in
+# OUT/shards fix it: without --chunk, use theirs (so a rerun of missing shards matches the
+# finished ones); a different --chunk is refused.
+existing_chunk='' existing_from=''
+for m in "$OUT"/shards/shard-*-of-"$SHARDS"/manifest.txt; do
+  [[ -r $m ]] || continue
+  c=$(sed -n 's/^chunk[[:space:]]*=[[:space:]]*\([0-9][0-9]*\)[[:space:]]*$/\1/p' "$m" | head -n 1)
+  if [[ -n $c ]]; then existing_chunk=$c existing_from=$m; break; fi
+done
+if [[ -n $existing_chunk ]]; then
+  if [[ -z $CHUNK ]]; then
+    CHUNK=$existing_chunk
+    echo "submit.sh: using chunk size $CHUNK of the existing shards (from $existing_from)" >&2
+  elif ((CHUNK != existing_chunk)); then
+    die "--chunk $CHUNK differs from the chunk size $existing_chunk of the shards already in" \
+      "$OUT/shards ($existing_from); all shards of one merge need the same chunk size:" \
+      "drop --chunk (or pass --chunk $existing_chunk), or use another --out"
+  fi
+fi
+
 if [[ -n $ONLY ]]; then
   array_spec=$ONLY${THROTTLE:+%$THROTTLE}
 else
@@ -162,7 +184,7 @@ merge_cmd() { # merge_cmd ARRAYJOB
 
 # shellcheck disable=SC2016 # the dry run prints shell text, unexpanded on purpose
 if ((DRY_RUN)); then
-  echo "# dry run: the commands submit.sh would run"
+  echo "# dry run: the commands submit.sh would run${ONLY:+ (only shards $ONLY of $SHARDS)}"
   printf 'mkdir -p %q\n' "$LOGDIR"
   printf 'ARRAY_JOB=$('; printf ' %q' "${array_cmd[@]}"; echo ')'
   mapfile -d '' m < <(merge_cmd @ARRAY_JOB@)

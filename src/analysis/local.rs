@@ -191,11 +191,17 @@ impl Probe<'_> {
             }
             Stencil::Forward => {
                 let (f1, f2) = (f(x + h, self), f(x + 2.0 * h, self));
-                ((-3.0 * f0 + 4.0 * f1 - f2) / (2.0 * h), (f0 - 2.0 * f1 + f2) / (h * h))
+                (
+                    (-3.0 * f0 + 4.0 * f1 - f2) / (2.0 * h),
+                    (f0 - 2.0 * f1 + f2) / (h * h),
+                )
             }
             Stencil::Backward => {
                 let (f1, f2) = (f(x - h, self), f(x - 2.0 * h, self));
-                ((3.0 * f0 - 4.0 * f1 + f2) / (2.0 * h), (f0 - 2.0 * f1 + f2) / (h * h))
+                (
+                    (3.0 * f0 - 4.0 * f1 + f2) / (2.0 * h),
+                    (f0 - 2.0 * f1 + f2) / (h * h),
+                )
             }
         }
     }
@@ -363,7 +369,9 @@ pub fn local_analysis(
             .sum();
         for k in 0..d {
             let r = &mut rows[k * m + j];
-            r.fosm_share = r.uncertainty.map(|u| if total > 0.0 { u * u / total } else { 0.0 });
+            r.fosm_share = r
+                .uncertainty
+                .map(|u| if total > 0.0 { u * u / total } else { 0.0 });
         }
     }
     Ok(LocalResult {
@@ -458,9 +466,7 @@ mod tests {
         sigma[idx::M] = Some(0.05);
         sigma[idx::PHI] = Some(0.02);
         let r = local_analysis(&m, &REFERENCE, &sigma, &LocalOptions::default()).unwrap();
-        let total: f64 = (0..22)
-            .filter_map(|k| r.row(k, out::P).fosm_share)
-            .sum();
+        let total: f64 = (0..22).filter_map(|k| r.row(k, out::P).fosm_share).sum();
         assert!((total - 1.0).abs() < 1e-12);
         let u = r.row(idx::M, out::P);
         assert!(rel(u.uncertainty.unwrap(), u.ad.unwrap().abs() * 0.05) < 1e-15);

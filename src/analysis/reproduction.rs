@@ -262,7 +262,9 @@ pub struct Reproduction {
 pub enum ReproductionError {
     #[error("unknown parameter `{key}` in the calibration set{hint}")]
     UnknownKey { key: String, hint: String },
-    #[error("`{key}` is 0 in the paper's table: a relative residual is undefined, leave it out of the calibration set")]
+    #[error(
+        "`{key}` is 0 in the paper's table: a relative residual is undefined, leave it out of the calibration set"
+    )]
     ZeroInPaper { key: &'static str },
     #[error("`{key}` appears twice in the calibration set")]
     Duplicate { key: &'static str },
@@ -279,9 +281,21 @@ pub enum ReproductionError {
 pub fn term_derivatives() -> Result<[[f64; 22]; 3], Invalid> {
     let mut d = [[0.0; 22]; 3];
     let unit = [
-        Weights { normal: 1.0, shear: 0.0, grouser: 0.0 },
-        Weights { normal: 0.0, shear: 1.0, grouser: 0.0 },
-        Weights { normal: 0.0, shear: 0.0, grouser: 1.0 },
+        Weights {
+            normal: 1.0,
+            shear: 0.0,
+            grouser: 0.0,
+        },
+        Weights {
+            normal: 0.0,
+            shear: 1.0,
+            grouser: 0.0,
+        },
+        Weights {
+            normal: 0.0,
+            shear: 0.0,
+            grouser: 1.0,
+        },
     ];
     for (t, w) in unit.into_iter().enumerate() {
         let model = PaperModel::new(PaperOptions {
@@ -399,7 +413,9 @@ pub fn search_calibrations(d: &[[f64; 22]; 3], size: usize) -> CalibrationSearch
     for_each_subset(&nonzero, size, &mut |cal| {
         s.subsets += 1;
         let admissible = !cal.iter().any(|k| resisting.contains(k))
-            && !pairs.iter().any(|(a, b)| cal.contains(a) && cal.contains(b));
+            && !pairs
+                .iter()
+                .any(|(a, b)| cal.contains(a) && cal.contains(b));
         if admissible {
             s.admissible += 1;
         }
@@ -424,9 +440,9 @@ pub fn search_calibrations(d: &[[f64; 22]; 3], size: usize) -> CalibrationSearch
     for (pred, ws) in &hits {
         if *pred == s.best_predicted_within_5pct {
             s.reaching_best += 1;
-            for t in 0..3 {
-                s.weight_ranges[t].0 = s.weight_ranges[t].0.min(ws[t]);
-                s.weight_ranges[t].1 = s.weight_ranges[t].1.max(ws[t]);
+            for (range, w) in s.weight_ranges.iter_mut().zip(ws.iter()) {
+                range.0 = range.0.min(*w);
+                range.1 = range.1.max(*w);
             }
         }
     }
@@ -490,7 +506,10 @@ fn summarise(
     let abs = |v: &[f64]| v.iter().map(|x| x.abs()).collect::<Vec<_>>();
     let rho = spearman(&paper, &model).unwrap_or(f64::NAN);
     let rho_abs = spearman(&abs(&paper), &abs(&model)).unwrap_or(f64::NAN);
-    let predicted: Vec<&Entry> = entries.iter().filter(|e| e.is_predicted_nonzero()).collect();
+    let predicted: Vec<&Entry> = entries
+        .iter()
+        .filter(|e| e.is_predicted_nonzero())
+        .collect();
     let ratio = |e: &Entry| pick(e).ratio.unwrap_or(f64::NAN);
     let max = |it: &mut dyn Iterator<Item = f64>| it.fold(0.0_f64, f64::max);
     ReadingSummary {
@@ -521,13 +540,15 @@ pub fn reproduce(calibrate_on: &[&str]) -> Reproduction {
 pub fn try_reproduce(calibrate_on: &[&str]) -> Result<Reproduction, ReproductionError> {
     let mut cal = Vec::with_capacity(calibrate_on.len());
     for &key in calibrate_on {
-        let k = REGISTRY.index(key).ok_or_else(|| ReproductionError::UnknownKey {
-            key: key.to_string(),
-            hint: REGISTRY
-                .suggest(key)
-                .map(|s| format!(" (did you mean `{s}`?)"))
-                .unwrap_or_default(),
-        })?;
+        let k = REGISTRY
+            .index(key)
+            .ok_or_else(|| ReproductionError::UnknownKey {
+                key: key.to_string(),
+                hint: REGISTRY
+                    .suggest(key)
+                    .map(|s| format!(" (did you mean `{s}`?)"))
+                    .unwrap_or_default(),
+            })?;
         if PAPER_TABLE[k].1 == 0.0 {
             return Err(ReproductionError::ZeroInPaper { key: SPECS[k].key });
         }
@@ -543,9 +564,9 @@ pub fn try_reproduce(calibrate_on: &[&str]) -> Result<Reproduction, Reproduction
         .as_ref()
         .singular_values()
         .map_err(|e| ReproductionError::Fit(format!("{e:?}")))?;
-    let (smax, smin) = sv
-        .iter()
-        .fold((0.0_f64, f64::INFINITY), |(hi, lo), &v| (hi.max(v), lo.min(v)));
+    let (smax, smin) = sv.iter().fold((0.0_f64, f64::INFINITY), |(hi, lo), &v| {
+        (hi.max(v), lo.min(v))
+    });
     let calibration_rms = (cal
         .iter()
         .map(|&k| (combine(&weights, &d, k) / PAPER_TABLE[k].1 - 1.0).powi(2))
@@ -749,7 +770,12 @@ pub fn render_markdown(r: &Reproduction) -> String {
         .filter(|e| e.is_predicted_nonzero())
         .map(|e| e.param)
         .collect();
-    let zeros: Vec<usize> = r.entries.iter().filter(|e| e.paper == 0.0).map(|e| e.param).collect();
+    let zeros: Vec<usize> = r
+        .entries
+        .iter()
+        .filter(|e| e.paper == 0.0)
+        .map(|e| e.param)
+        .collect();
 
     let _ = writeln!(s, "# Reproducing Tables III–IV of Hopkins & Zhu\n");
     let _ = writeln!(
@@ -791,9 +817,16 @@ pub fn render_markdown(r: &Reproduction) -> String {
          derivative of p with only term t on. The weights minimise the squared *relative* \
          residuals (model − paper)/paper over the calibration entries (Householder QR).\n"
     );
-    let _ = writeln!(s, "| weight | value (units of T²/(2m)) | same in units of T²/m (NOTES.md's) |");
+    let _ = writeln!(
+        s,
+        "| weight | value (units of T²/(2m)) | same in units of T²/m (NOTES.md's) |"
+    );
     let _ = writeln!(s, "|---|---|---|");
-    for (name, v) in [("normal w_n", w.normal), ("shear w_s", w.shear), ("grouser w_g", w.grouser)] {
+    for (name, v) in [
+        ("normal w_n", w.normal),
+        ("shear w_s", w.shear),
+        ("grouser w_g", w.grouser),
+    ] {
         let _ = writeln!(s, "| {name} | {} | {} |", sci(v), sci(v / 2.0));
     }
     let _ = writeln!(
@@ -809,7 +842,12 @@ pub fn render_markdown(r: &Reproduction) -> String {
         sci(r.calibration_rms),
         sci(r.calibration_condition)
     );
-    let _ = writeln!(s, "- Predicted ({} nonzero entries): {}.", predicted.len(), keys(r, &predicted));
+    let _ = writeln!(
+        s,
+        "- Predicted ({} nonzero entries): {}.",
+        predicted.len(),
+        keys(r, &predicted)
+    );
     let _ = writeln!(
         s,
         "- Zero in the paper and in both readings (structural, not fitted): {}.",
@@ -906,9 +944,21 @@ pub fn render_markdown(r: &Reproduction) -> String {
     let _ = writeln!(s, "| | literal | best supported |");
     let _ = writeln!(s, "|---|---|---|");
     let rows: [(&str, String, String); 9] = [
-        ("Spearman ρ, signed values (22 entries)", ratio_str(Some(lit.spearman)), ratio_str(Some(best.spearman))),
-        ("Spearman ρ, \\|values\\|", ratio_str(Some(lit.spearman_abs)), ratio_str(Some(best.spearman_abs))),
-        ("sign agrees (of 22)", lit.signs_agree.to_string(), best.signs_agree.to_string()),
+        (
+            "Spearman ρ, signed values (22 entries)",
+            ratio_str(Some(lit.spearman)),
+            ratio_str(Some(best.spearman)),
+        ),
+        (
+            "Spearman ρ, \\|values\\|",
+            ratio_str(Some(lit.spearman_abs)),
+            ratio_str(Some(best.spearman_abs)),
+        ),
+        (
+            "sign agrees (of 22)",
+            lit.signs_agree.to_string(),
+            best.signs_agree.to_string(),
+        ),
         (
             "predicted nonzero entries within 5 %",
             format!("{} of {}", lit.predicted_within_5pct, predicted.len()),
@@ -919,10 +969,22 @@ pub fn render_markdown(r: &Reproduction) -> String {
             format!("{} of {}", lit.predicted_within_2x, predicted.len()),
             format!("{} of {}", best.predicted_within_2x, predicted.len()),
         ),
-        ("all 19 nonzero entries within 5 %", lit.all_within_5pct.to_string(), best.all_within_5pct.to_string()),
+        (
+            "all 19 nonzero entries within 5 %",
+            lit.all_within_5pct.to_string(),
+            best.all_within_5pct.to_string(),
+        ),
         ("p at the reference, m", sci(lit.p), sci(best.p)),
-        ("weights (normal, shear, grouser)", "1, 1, 1 (fixed)".into(), format!("{}, {}, {}", sci(w.normal), sci(w.shear), sci(w.grouser))),
-        ("slip of the peak of p(s), s ∈ [0, 0.95] (Fig. 7: ≈ 0.175)", ratio_str(Some(lit.fig7_peak_s)), ratio_str(Some(best.fig7_peak_s))),
+        (
+            "weights (normal, shear, grouser)",
+            "1, 1, 1 (fixed)".into(),
+            format!("{}, {}, {}", sci(w.normal), sci(w.shear), sci(w.grouser)),
+        ),
+        (
+            "slip of the peak of p(s), s ∈ [0, 0.95] (Fig. 7: ≈ 0.175)",
+            ratio_str(Some(lit.fig7_peak_s)),
+            ratio_str(Some(best.fig7_peak_s)),
+        ),
     ];
     for (name, a, b) in rows {
         let _ = writeln!(s, "| {name} | {a} | {b} |");
@@ -942,7 +1004,10 @@ pub fn render_markdown(r: &Reproduction) -> String {
         spread.between_10_and_100
     );
 
-    let _ = writeln!(s, "## Eq. 17 and central differences versus the exact derivative\n");
+    let _ = writeln!(
+        s,
+        "## Eq. 17 and central differences versus the exact derivative\n"
+    );
     let _ = writeln!(
         s,
         "Actual errors of each procedure against AD for the same function: the paper's Eq. 17 \
@@ -964,7 +1029,8 @@ pub fn render_markdown(r: &Reproduction) -> String {
     for &k in &PRINTED_ORDER {
         let e = &r.entries[k];
         let m = |x: &Estimate| x.eq17.as_ref().map(|q| (q.mean, q.sd));
-        let (lm, ls) = m(&e.literal).map_or(("—".into(), "—".into()), |(a, b)| (sci(a), sci(b)));
+        let (lm, ls) =
+            m(&e.literal).map_or(("—".into(), "—".into()), |(a, b)| (sci(a), sci(b)));
         let (bm, bs) = m(&e.best).map_or(("—".into(), "—".into()), |(a, b)| (sci(a), sci(b)));
         let _ = writeln!(
             s,
@@ -983,15 +1049,15 @@ pub fn render_markdown(r: &Reproduction) -> String {
     }
 
     let _ = writeln!(s, "\n## Where it cannot be reproduced\n");
-    let wrong_sign: Vec<&Entry> = r
-        .entries
-        .iter()
-        .filter(|e| !e.best.sign_agrees)
-        .collect();
+    let wrong_sign: Vec<&Entry> = r.entries.iter().filter(|e| !e.best.sign_agrees).collect();
     let missed: Vec<&Entry> = r
         .entries
         .iter()
-        .filter(|e| e.is_predicted_nonzero() && e.best.sign_agrees && !within(e.best.ratio.unwrap_or(f64::NAN)))
+        .filter(|e| {
+            e.is_predicted_nonzero()
+                && e.best.sign_agrees
+                && !within(e.best.ratio.unwrap_or(f64::NAN))
+        })
         .collect();
     let calibrated_misses: Vec<&Entry> = r
         .entries
@@ -1003,7 +1069,13 @@ pub fn render_markdown(r: &Reproduction) -> String {
             "none".to_string()
         } else {
             v.iter()
-                .map(|e| format!("∂p/∂{} (best/paper = {})", e.symbol, ratio_str(e.best.ratio)))
+                .map(|e| {
+                    format!(
+                        "∂p/∂{} (best/paper = {})",
+                        e.symbol,
+                        ratio_str(e.best.ratio)
+                    )
+                })
                 .collect::<Vec<_>>()
                 .join(", ")
         }
@@ -1150,7 +1222,11 @@ pub fn render_terminal(r: &Reproduction) -> String {
         );
     }
     let (l, b) = (&r.literal, &r.best);
-    let n_pred = r.entries.iter().filter(|e| e.is_predicted_nonzero()).count();
+    let n_pred = r
+        .entries
+        .iter()
+        .filter(|e| e.is_predicted_nonzero())
+        .count();
     let _ = writeln!(s, "{}", "-".repeat(78));
     let _ = writeln!(
         s,
@@ -1175,9 +1251,17 @@ pub fn render_terminal(r: &Reproduction) -> String {
     let _ = writeln!(
         s,
         "signs agree: literal {}/22, best {}/22; best predicted within 5 %: {}/{}, within 2x: {}/{}",
-        l.signs_agree, b.signs_agree, b.predicted_within_5pct, n_pred, b.predicted_within_2x, n_pred
+        l.signs_agree,
+        b.signs_agree,
+        b.predicted_within_5pct,
+        n_pred,
+        b.predicted_within_2x,
+        n_pred
     );
-    let _ = writeln!(s, "('!' = sign differs from the paper; 'step' = step function, 0 is not a sensitivity)");
+    let _ = writeln!(
+        s,
+        "('!' = sign differs from the paper; 'step' = step function, 0 is not a sensitivity)"
+    );
     s
 }
 
@@ -1266,7 +1350,10 @@ mod tests {
     #[test]
     fn default_set_reaches_the_search_maximum() {
         let r = default_run();
-        assert_eq!(r.best.predicted_within_5pct, r.search.best_predicted_within_5pct);
+        assert_eq!(
+            r.best.predicted_within_5pct,
+            r.search.best_predicted_within_5pct
+        );
         assert!(r.search.reaching_best > 0 && r.search.reaching_best <= r.search.fitted);
         // No subset of any kind lands more of the whole table within 5 %.
         assert_eq!(r.best.all_within_5pct, r.search.best_all_within_5pct);
@@ -1281,7 +1368,10 @@ mod tests {
             assert_eq!(e.best.ad, 0.0);
             assert!(e.best.sign_agrees && e.literal.sign_agrees);
         }
-        assert!(matches!(r.entries[idx::N_G].smoothness, Smoothness::StepOnly(_)));
+        assert!(matches!(
+            r.entries[idx::N_G].smoothness,
+            Smoothness::StepOnly(_)
+        ));
         assert!(matches!(r.entries[idx::M].smoothness, Smoothness::Smooth));
     }
 
@@ -1342,12 +1432,21 @@ mod tests {
         assert_eq!(ratio_str(Some(0.08169)), "0.0817");
         let r = default_run();
         let md = render_markdown(r);
-        for needle in ["## Calibration", "## Where it cannot be reproduced", "Fig. 7", "∂p/∂θ_ex"] {
+        for needle in [
+            "## Calibration",
+            "## Where it cannot be reproduced",
+            "Fig. 7",
+            "∂p/∂θ_ex",
+        ] {
             assert!(md.contains(needle), "{needle}");
         }
         let t = render_terminal(r);
         for e in &r.entries {
-            assert!(t.lines().any(|l| l.starts_with(&format!("{:<10} ", e.key))), "{}", e.key);
+            assert!(
+                t.lines().any(|l| l.starts_with(&format!("{:<10} ", e.key))),
+                "{}",
+                e.key
+            );
         }
     }
 }

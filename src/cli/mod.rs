@@ -19,7 +19,11 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 #[derive(Parser)]
-#[command(name = "grouser", version, about = "Design studies of wheeled rovers on deformable soil: terramechanics models, local and global sensitivity, Parquet results")]
+#[command(
+    name = "grouser",
+    version,
+    about = "Design studies of wheeled rovers on deformable soil: terramechanics models, local and global sensitivity, Parquet results"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -70,11 +74,19 @@ enum Command {
 }
 
 fn parse_shard(s: &str) -> Result<(u64, u64), String> {
-    let (k, n) = s.split_once('/').ok_or_else(|| format!("`{s}` is not K/N: write e.g. --shard 0/4"))?;
-    let k: u64 = k.parse().map_err(|_| format!("shard index `{k}` is not a number"))?;
-    let n: u64 = n.parse().map_err(|_| format!("shard count `{n}` is not a number"))?;
+    let (k, n) = s
+        .split_once('/')
+        .ok_or_else(|| format!("`{s}` is not K/N: write e.g. --shard 0/4"))?;
+    let k: u64 = k
+        .parse()
+        .map_err(|_| format!("shard index `{k}` is not a number"))?;
+    let n: u64 = n
+        .parse()
+        .map_err(|_| format!("shard count `{n}` is not a number"))?;
     if n == 0 || k >= n {
-        return Err(format!("shard {k}/{n}: K must be in 0..N (0-based), e.g. 0/4 .. 3/4"));
+        return Err(format!(
+            "shard {k}/{n}: K must be in 0..N (0-based), e.g. 0/4 .. 3/4"
+        ));
     }
     Ok((k, n))
 }
@@ -98,7 +110,14 @@ fn load(path: &Path) -> Result<Study, Fail> {
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match cli.command {
-        Command::Run { study, out, shard, threads, chunk, fresh } => cmd_run(&study, out, shard, threads, chunk, fresh),
+        Command::Run {
+            study,
+            out,
+            shard,
+            threads,
+            chunk,
+            fresh,
+        } => cmd_run(&study, out, shard, threads, chunk, fresh),
         Command::Validate { studies } => cmd_validate(&studies),
         Command::Merge { out, dirs } => cmd_merge(&out, &dirs),
         Command::Local { study, out } => cmd_local(&study, out),
@@ -119,8 +138,19 @@ fn cmd_validate(studies: &[PathBuf]) -> Result<u8, Fail> {
         match load(p) {
             Ok(s) => {
                 let model = s.model.build();
-                let d = s.design.build(s.inputs.len(), s.seed).map(|d| d.len()).unwrap_or(0);
-                println!("{}: ok ({} model, {} design, {} varied, {} derived, {d} rows)", p.display(), model.name(), s.design.kind(), s.inputs.len(), s.derived.len());
+                let d = s
+                    .design
+                    .build(s.inputs.len(), s.seed)
+                    .map(|d| d.len())
+                    .unwrap_or(0);
+                println!(
+                    "{}: ok ({} model, {} design, {} varied, {} derived, {d} rows)",
+                    p.display(),
+                    model.name(),
+                    s.design.kind(),
+                    s.inputs.len(),
+                    s.derived.len()
+                );
             }
             Err(Fail(_, msg)) => {
                 eprintln!("{msg}");
@@ -151,26 +181,48 @@ impl Observer for Bar {
 fn bar() -> Bar {
     let pb = ProgressBar::new(0);
     pb.set_style(
-        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {wide_bar} {pos}/{len} samples ({per_sec}, ETA {eta})")
-            .expect("valid progress template"),
+        ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {wide_bar} {pos}/{len} samples ({per_sec}, ETA {eta})",
+        )
+        .expect("valid progress template"),
     );
     Bar(pb)
 }
 
 fn hostname() -> String {
-    std::fs::read_to_string("/proc/sys/kernel/hostname").map(|h| h.trim().to_string()).unwrap_or_else(|_| "unknown".into())
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .map(|h| h.trim().to_string())
+        .unwrap_or_else(|_| "unknown".into())
 }
 
 fn append_run_log(dir: &Path, line: &str) -> std::io::Result<()> {
-    let mut f = std::fs::OpenOptions::new().create(true).append(true).open(dir.join("run.log"))?;
+    let mut f = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(dir.join("run.log"))?;
     writeln!(f, "{line}")
 }
 
-fn cmd_run(path: &Path, out: Option<PathBuf>, shard: Option<(u64, u64)>, threads: Option<usize>, chunk: Option<u64>, fresh: bool) -> Result<u8, Fail> {
+fn cmd_run(
+    path: &Path,
+    out: Option<PathBuf>,
+    shard: Option<(u64, u64)>,
+    threads: Option<usize>,
+    chunk: Option<u64>,
+    fresh: bool,
+) -> Result<u8, Fail> {
     let study = load(path)?;
     let model = study.model.build();
     let root = out.unwrap_or_else(|| study.output.clone());
-    let design = study.design.build(study.inputs.len(), study.seed).map_err(|e| Fail(2, format!("error: {}: the design cannot be built: {e}", path.display())))?;
+    let design = study
+        .design
+        .build(study.inputs.len(), study.seed)
+        .map_err(|e| {
+            Fail(
+                2,
+                format!("error: {}: the design cannot be built: {e}", path.display()),
+            )
+        })?;
     let dir = match shard {
         Some((k, n)) => root.join("shards").join(format!("shard-{k}-of-{n}")),
         None => root.clone(),
@@ -183,16 +235,24 @@ fn cmd_run(path: &Path, out: Option<PathBuf>, shard: Option<(u64, u64)>, threads
         let m = Manifest::read(&manifest_path)?;
         if m.study_hash != study.hash || m.shard != shard || m.total_rows != design.len() {
             if !fresh {
-                return Err(Fail(1, format!(
-                    "error: {} holds checkpoints of a different study or shard (hash {} vs {}): rerun with --fresh to discard them, or choose another --out",
-                    dir.display(), &m.study_hash[..12], &study.hash[..12]
-                )));
+                return Err(Fail(
+                    1,
+                    format!(
+                        "error: {} holds checkpoints of a different study or shard (hash {} vs {}): rerun with --fresh to discard them, or choose another --out",
+                        dir.display(),
+                        &m.study_hash[..12],
+                        &study.hash[..12]
+                    ),
+                ));
             }
             std::fs::remove_dir_all(&chunk_dir).ok();
             std::fs::remove_file(&manifest_path).ok();
         } else {
             if chunk.is_some() && m.chunk != chunk_size {
-                eprintln!("note: resuming with the checkpoint's chunk size {} (not {chunk_size})", m.chunk);
+                eprintln!(
+                    "note: resuming with the checkpoint's chunk size {} (not {chunk_size})",
+                    m.chunk
+                );
             }
             chunk_size = m.chunk;
         }
@@ -212,50 +272,113 @@ fn cmd_run(path: &Path, out: Option<PathBuf>, shard: Option<(u64, u64)>, threads
     .write(&manifest_path)?;
 
     let n_threads = runner::thread_count(threads);
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(n_threads).build().map_err(|e| Fail(1, format!("error: cannot start {n_threads} threads: {e}")))?;
-    let store = ParquetChunkStore { dir: chunk_dir.clone(), study: &study, model: model.as_ref() };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(n_threads)
+        .build()
+        .map_err(|e| Fail(1, format!("error: cannot start {n_threads} threads: {e}")))?;
+    let store = ParquetChunkStore {
+        dir: chunk_dir.clone(),
+        study: &study,
+        model: model.as_ref(),
+    };
     let obs = bar();
     let started = Instant::now();
-    let summary = pool.install(|| runner::run(&study, model.as_ref(), design.as_ref(), &plan, &store, &obs))?;
+    let summary =
+        pool.install(|| runner::run(&study, model.as_ref(), design.as_ref(), &plan, &store, &obs))?;
     let failed_total = output::count_failures(&chunk_dir, plan.chunks.clone())?;
 
     if shard.is_none() {
-        finish_outputs(&study, model.as_ref(), &root, &[chunk_dir.clone()], plan.n_chunks, design.len())?;
+        finish_outputs(
+            &study,
+            model.as_ref(),
+            &root,
+            std::slice::from_ref(&chunk_dir),
+            plan.n_chunks,
+            design.len(),
+        )?;
     } else {
-        std::fs::write(dir.join("shard.done"), format!("study_hash = {}\nchunks = {}..{}\n", study.hash, plan.chunks.start, plan.chunks.end))?;
+        std::fs::write(
+            dir.join("shard.done"),
+            format!(
+                "study_hash = {}\nchunks = {}..{}\n",
+                study.hash, plan.chunks.start, plan.chunks.end
+            ),
+        )?;
     }
     let wall = started.elapsed().as_secs_f64();
-    let rate = if summary.wall.as_secs_f64() > 0.0 { summary.evaluated as f64 / summary.wall.as_secs_f64() } else { 0.0 };
-    append_run_log(&dir, &format!(
-        "study={} hash={} shard={} host={} threads={n_threads} chunk={chunk_size} evaluated={} resumed={} failed={failed_total} wall_s={wall:.3} rate_per_s={rate:.0} version={}",
-        study.name, &study.hash[..12], shard.map(|(k, n)| format!("{k}/{n}")).unwrap_or_else(|| "none".into()), hostname(), summary.evaluated, summary.resumed, output::VERSION
-    ))?;
+    let rate = if summary.wall.as_secs_f64() > 0.0 {
+        summary.evaluated as f64 / summary.wall.as_secs_f64()
+    } else {
+        0.0
+    };
+    append_run_log(
+        &dir,
+        &format!(
+            "study={} hash={} shard={} host={} threads={n_threads} chunk={chunk_size} evaluated={} resumed={} failed={failed_total} wall_s={wall:.3} rate_per_s={rate:.0} version={}",
+            study.name,
+            &study.hash[..12],
+            shard
+                .map(|(k, n)| format!("{k}/{n}"))
+                .unwrap_or_else(|| "none".into()),
+            hostname(),
+            summary.evaluated,
+            summary.resumed,
+            output::VERSION
+        ),
+    )?;
     eprintln!(
         "{}: {} evaluations ({} resumed from checkpoints), {failed_total} failed, {wall:.2} s, {rate:.0} samples/s on {n_threads} threads -> {}",
-        study.name, summary.evaluated, summary.resumed, dir.display()
+        study.name,
+        summary.evaluated,
+        summary.resumed,
+        dir.display()
     );
     Ok(if failed_total > 0 { 3 } else { 0 })
 }
 
 /// Assemble the final files of a complete run (or a merge) and run the analyses.
-fn finish_outputs(study: &Study, model: &dyn Model, root: &Path, chunk_dirs: &[PathBuf], n_chunks: u64, rows: u64) -> Result<(), Fail> {
+fn finish_outputs(
+    study: &Study,
+    model: &dyn Model,
+    root: &Path,
+    chunk_dirs: &[PathBuf],
+    n_chunks: u64,
+    rows: u64,
+) -> Result<(), Fail> {
     std::fs::create_dir_all(root)?;
     let md = output::study_metadata(study, model, rows);
     if n_chunks > 0 {
-        output::assemble(chunk_dirs, n_chunks, &root.join("samples.parquet"), md.clone(), false)?;
+        output::assemble(
+            chunk_dirs,
+            n_chunks,
+            &root.join("samples.parquet"),
+            md.clone(),
+            false,
+        )?;
         if !study.run.trajectory_times.is_empty() {
-            output::assemble(chunk_dirs, n_chunks, &root.join("trajectories.parquet"), md.clone(), true)?;
+            output::assemble(
+                chunk_dirs,
+                n_chunks,
+                &root.join("trajectories.parquet"),
+                md.clone(),
+                true,
+            )?;
         }
     }
     let local = match &study.analyses.local {
         Some(opts) => {
-            let r = local_analysis(model, &study.base.values, &study.base.uncertainty, opts).map_err(|e| Fail(1, format!("error: the base point cannot be evaluated: {e}")))?;
+            let r = local_analysis(model, &study.base.values, &study.base.uncertainty, opts)
+                .map_err(|e| Fail(1, format!("error: the base point cannot be evaluated: {e}")))?;
             output::tables::write_local(&root.join("local.parquet"), model, &r, md.clone())?;
             Some(r)
         }
         None => None,
     };
-    let wants_global = study.analyses.sobol.is_some() || study.analyses.morris || study.analyses.regression || study.analyses.dgsm || study.analyses.pce.is_some();
+    let wants_global = study.analyses.sobol.is_some()
+        || study.analyses.morris
+        || study.analyses.regression
+        || study.analyses.dgsm
+        || study.analyses.pce.is_some();
     if wants_global && n_chunks > 0 {
         let ev = output::global::read_evaluated(&root.join("samples.parquet"), study, model)?;
         let res = grouser::runner::analyze::analyze(study, model, &ev, local.as_ref());
@@ -264,7 +387,10 @@ fn finish_outputs(study: &Study, model: &dyn Model, root: &Path, chunk_dirs: &[P
         }
         let files = output::global::write_global(root, &res, &md)?;
         if let Some(&k) = study.outputs.first() {
-            eprint!("{}", output::global::render_rankings(&res, model.outputs()[k].key));
+            eprint!(
+                "{}",
+                output::global::render_rankings(&res, model.outputs()[k].key)
+            );
         }
         eprintln!("wrote {}", files.join(", "));
     }
@@ -275,7 +401,18 @@ fn cmd_local(path: &Path, out: Option<PathBuf>) -> Result<u8, Fail> {
     let study = load(path)?;
     let model = study.model.build();
     let opts = study.analyses.local.clone().unwrap_or_default();
-    let r = local_analysis(model.as_ref(), &study.base.values, &study.base.uncertainty, &opts).map_err(|e| Fail(2, format!("error: {}: the base point is invalid: {e}", path.display())))?;
+    let r = local_analysis(
+        model.as_ref(),
+        &study.base.values,
+        &study.base.uncertainty,
+        &opts,
+    )
+    .map_err(|e| {
+        Fail(
+            2,
+            format!("error: {}: the base point is invalid: {e}", path.display()),
+        )
+    })?;
     for &j in &study.outputs {
         if opts.eq17_outputs.contains(&j) || study.outputs.len() <= 3 {
             println!("{}", output::tables::render_local(model.as_ref(), &r, j));
@@ -285,7 +422,12 @@ fn cmd_local(path: &Path, out: Option<PathBuf>) -> Result<u8, Fail> {
     std::fs::create_dir_all(&root)?;
     let md = output::study_metadata(&study, model.as_ref(), 0);
     output::tables::write_local(&root.join("local.parquet"), model.as_ref(), &r, md)?;
-    eprintln!("wrote {} ({} rows, {} model evaluations)", root.join("local.parquet").display(), r.rows.len(), r.evaluations);
+    eprintln!(
+        "wrote {} ({} rows, {} model evaluations)",
+        root.join("local.parquet").display(),
+        r.rows.len(),
+        r.evaluations
+    );
     Ok(0)
 }
 
@@ -296,61 +438,138 @@ fn cmd_merge(out: &Path, dirs: &[PathBuf]) -> Result<u8, Fail> {
         if d.join("manifest.txt").exists() {
             shard_dirs.push(d.clone());
         } else if let Ok(rd) = std::fs::read_dir(d) {
-            let mut sub: Vec<PathBuf> = rd.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.join("manifest.txt").exists()).collect();
+            let mut sub: Vec<PathBuf> = rd
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.join("manifest.txt").exists())
+                .collect();
             sub.sort();
             shard_dirs.extend(sub);
         } else {
-            return Err(Fail(2, format!("error: {} is not a shard folder (no manifest.txt) and not a folder of shards", d.display())));
+            return Err(Fail(
+                2,
+                format!(
+                    "error: {} is not a shard folder (no manifest.txt) and not a folder of shards",
+                    d.display()
+                ),
+            ));
         }
     }
     if shard_dirs.is_empty() {
-        return Err(Fail(2, "error: no shard folders found: pass OUT/shards or the shard-K-of-N folders".into()));
+        return Err(Fail(
+            2,
+            "error: no shard folders found: pass OUT/shards or the shard-K-of-N folders".into(),
+        ));
     }
-    let manifests: Vec<(PathBuf, Manifest)> = shard_dirs.iter().map(|d| Ok((d.clone(), Manifest::read(&d.join("manifest.txt"))?))).collect::<Result<_, std::io::Error>>()?;
+    let manifests: Vec<(PathBuf, Manifest)> = shard_dirs
+        .iter()
+        .map(|d| Ok((d.clone(), Manifest::read(&d.join("manifest.txt"))?)))
+        .collect::<Result<_, std::io::Error>>()?;
     let first = &manifests[0].1;
-    let n = first.shard.map(|s| s.1).ok_or_else(|| Fail(2, format!("error: {} is not a shard (no --shard in its manifest)", manifests[0].0.display())))?;
+    let n = first.shard.map(|s| s.1).ok_or_else(|| {
+        Fail(
+            2,
+            format!(
+                "error: {} is not a shard (no --shard in its manifest)",
+                manifests[0].0.display()
+            ),
+        )
+    })?;
     for (d, m) in &manifests {
         if m.study_hash != first.study_hash || m.shard.map(|s| s.1) != Some(n) {
-            return Err(Fail(1, format!("error: {} comes from a different study or shard count than {}: merge only shards of one `grouser run --shard K/{n}`", d.display(), manifests[0].0.display())));
+            return Err(Fail(
+                1,
+                format!(
+                    "error: {} comes from a different study or shard count than {}: merge only shards of one `grouser run --shard K/{n}`",
+                    d.display(),
+                    manifests[0].0.display()
+                ),
+            ));
         }
     }
     let study = load(&first.study_file)?;
     if study.hash != first.study_hash {
-        return Err(Fail(1, format!("error: the study file {} changed since the shards ran: restore it, or rerun the shards", first.study_file.display())));
+        return Err(Fail(
+            1,
+            format!(
+                "error: the study file {} changed since the shards ran: restore it, or rerun the shards",
+                first.study_file.display()
+            ),
+        ));
     }
     let mut missing = Vec::new();
     for k in 0..n {
         let found = manifests.iter().find(|(_, m)| m.shard == Some((k, n)));
         let complete = found.is_some_and(|(d, m)| {
             let plan = Plan::new(m.total_rows, m.chunk, Some((k, n)));
-            d.join("shard.done").exists() && output::committed_chunks(&d.join("chunks")).map(|c| plan.chunks.clone().all(|i| c.contains(&i))).unwrap_or(false)
+            d.join("shard.done").exists()
+                && output::committed_chunks(&d.join("chunks"))
+                    .map(|c| plan.chunks.clone().all(|i| c.contains(&i)))
+                    .unwrap_or(false)
         });
         if !complete {
             missing.push(k);
         }
     }
     if !missing.is_empty() {
-        let list = missing.iter().map(|k| format!("{k}/{n}")).collect::<Vec<_>>().join(", ");
-        let cmds = missing.iter().map(|k| format!("  grouser run {} --out {} --shard {k}/{n} --chunk {}", first.study_file.display(), out.display(), first.chunk)).collect::<Vec<_>>().join("\n");
-        let array = missing.iter().map(|k| k.to_string()).collect::<Vec<_>>().join(",");
-        return Err(Fail(1, format!(
-            "error: cannot merge: {} of {n} shards missing or incomplete: {list}\nrerun only those:\n{cmds}\nor on Slurm: scripts/slurm/submit.sh {} {n} --out {} --only {array}",
-            missing.len(),
-            first.study_file.display(),
-            out.display()
-        )));
+        let list = missing
+            .iter()
+            .map(|k| format!("{k}/{n}"))
+            .collect::<Vec<_>>()
+            .join(", ");
+        let cmds = missing
+            .iter()
+            .map(|k| {
+                format!(
+                    "  grouser run {} --out {} --shard {k}/{n} --chunk {}",
+                    first.study_file.display(),
+                    out.display(),
+                    first.chunk
+                )
+            })
+            .collect::<Vec<_>>()
+            .join("\n");
+        let array = missing
+            .iter()
+            .map(|k| k.to_string())
+            .collect::<Vec<_>>()
+            .join(",");
+        return Err(Fail(
+            1,
+            format!(
+                "error: cannot merge: {} of {n} shards missing or incomplete: {list}\nrerun only those:\n{cmds}\nor on Slurm: scripts/slurm/submit.sh {} {n} --out {} --only {array}",
+                missing.len(),
+                first.study_file.display(),
+                out.display()
+            ),
+        ));
     }
     let model = study.model.build();
     let chunk_dirs: Vec<PathBuf> = manifests.iter().map(|(d, _)| d.join("chunks")).collect();
-    finish_outputs(&study, model.as_ref(), out, &chunk_dirs, first.n_chunks, first.total_rows)?;
-    append_run_log(out, &format!("merge study={} hash={} shards={n} host={}", study.name, &study.hash[..12], hostname()))?;
+    finish_outputs(
+        &study,
+        model.as_ref(),
+        out,
+        &chunk_dirs,
+        first.n_chunks,
+        first.total_rows,
+    )?;
+    append_run_log(
+        out,
+        &format!(
+            "merge study={} hash={} shards={n} host={}",
+            study.name,
+            &study.hash[..12],
+            hostname()
+        ),
+    )?;
     eprintln!("merged {n} shards of {} into {}", study.name, out.display());
     Ok(0)
 }
 
 fn cmd_reproduce(write: Option<PathBuf>) -> Result<u8, Fail> {
     use grouser::analysis::reproduction;
-    let r = reproduction::try_reproduce(&reproduction::DEFAULT_CALIBRATION).map_err(|e| Fail(1, format!("error: {e}")))?;
+    let r = reproduction::try_reproduce(&reproduction::DEFAULT_CALIBRATION)
+        .map_err(|e| Fail(1, format!("error: {e}")))?;
     print!("{}", reproduction::render_terminal(&r));
     if let Some(path) = write {
         let text = reproduction::render_markdown(&r);

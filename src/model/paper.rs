@@ -137,20 +137,76 @@ impl PaperOptions {
 
 /// Outputs of `paper-2023`, in order.
 pub static OUTPUTS: [OutputSpec; 14] = [
-    OutputSpec { key: "p", unit: "m", description: "position along x at time T, from rest" },
-    OutputSpec { key: "v", unit: "m/s", description: "velocity along x at time T, from rest" },
-    OutputSpec { key: "F_n", unit: "N", description: "normal force per wheel (Eq. 3)" },
-    OutputSpec { key: "F_tx", unit: "N", description: "longitudinal shear force per wheel (Eq. 8, α = x)" },
-    OutputSpec { key: "F_ty", unit: "N", description: "lateral shear force per wheel (Eq. 8, α = y)" },
-    OutputSpec { key: "F_g", unit: "N", description: "grouser force per wheel (Eqs. 13–15)" },
-    OutputSpec { key: "F_n_total", unit: "N", description: "normal force summed over the wheels" },
-    OutputSpec { key: "F_tx_total", unit: "N", description: "longitudinal shear force summed over the wheels" },
-    OutputSpec { key: "F_ty_total", unit: "N", description: "lateral shear force summed over the wheels" },
-    OutputSpec { key: "F_g_total", unit: "N", description: "grouser force summed over the wheels" },
-    OutputSpec { key: "F_x", unit: "N", description: "net x force on the rover (weighted, projected, all wheels)" },
-    OutputSpec { key: "theta_max", unit: "rad", description: "angle of maximum normal stress (Eq. 7)" },
-    OutputSpec { key: "n", unit: "1", description: "sinkage exponent (Eq. 5)" },
-    OutputSpec { key: "chi", unit: "1", description: "grousers in contact (Eq. 15)" },
+    OutputSpec {
+        key: "p",
+        unit: "m",
+        description: "position along x at time T, from rest",
+    },
+    OutputSpec {
+        key: "v",
+        unit: "m/s",
+        description: "velocity along x at time T, from rest",
+    },
+    OutputSpec {
+        key: "F_n",
+        unit: "N",
+        description: "normal force per wheel (Eq. 3)",
+    },
+    OutputSpec {
+        key: "F_tx",
+        unit: "N",
+        description: "longitudinal shear force per wheel (Eq. 8, α = x)",
+    },
+    OutputSpec {
+        key: "F_ty",
+        unit: "N",
+        description: "lateral shear force per wheel (Eq. 8, α = y)",
+    },
+    OutputSpec {
+        key: "F_g",
+        unit: "N",
+        description: "grouser force per wheel (Eqs. 13–15)",
+    },
+    OutputSpec {
+        key: "F_n_total",
+        unit: "N",
+        description: "normal force summed over the wheels",
+    },
+    OutputSpec {
+        key: "F_tx_total",
+        unit: "N",
+        description: "longitudinal shear force summed over the wheels",
+    },
+    OutputSpec {
+        key: "F_ty_total",
+        unit: "N",
+        description: "lateral shear force summed over the wheels",
+    },
+    OutputSpec {
+        key: "F_g_total",
+        unit: "N",
+        description: "grouser force summed over the wheels",
+    },
+    OutputSpec {
+        key: "F_x",
+        unit: "N",
+        description: "net x force on the rover (weighted, projected, all wheels)",
+    },
+    OutputSpec {
+        key: "theta_max",
+        unit: "rad",
+        description: "angle of maximum normal stress (Eq. 7)",
+    },
+    OutputSpec {
+        key: "n",
+        unit: "1",
+        description: "sinkage exponent (Eq. 5)",
+    },
+    OutputSpec {
+        key: "chi",
+        unit: "1",
+        description: "grousers in contact (Eq. 15)",
+    },
 ];
 
 /// Output positions.
@@ -237,7 +293,8 @@ impl PaperModel {
                 requirement: format!("θ_max = {tmax} must be > −θ_en so that cos θ ≥ cos θ_en"),
             });
         }
-        let pressure = x[idx::C] * x[idx::K_C] + x[idx::RHO] * x[idx::G] * x[idx::W_W] * x[idx::K_P];
+        let pressure =
+            x[idx::C] * x[idx::K_C] + x[idx::RHO] * x[idx::G] * x[idx::W_W] * x[idx::K_P];
         if pressure <= 0.0 {
             return Err(Invalid::Domain {
                 key: "K_p",
@@ -274,7 +331,11 @@ impl PaperModel {
             (ShearDisplacement::SlipFactor, _) => s,
         };
         // Eq. 12 factor
-        let fy = if s_re >= 0.0 { T::one() - s } else { (T::one() + s).recip() };
+        let fy = if s_re >= 0.0 {
+            T::one() - s
+        } else {
+            (T::one() + s).recip()
+        };
         let tan_beta = beta.tan();
         let lateral = beta.re() != 0.0;
         let inv_kx = k_x.recip();
@@ -290,7 +351,11 @@ impl PaperModel {
             let th1 = t_en - d1 * u;
             let (s1, c1) = th1.sin_cos();
             let base = c1 - cos_en;
-            let sigma = if base.re() > 0.0 { k * (base.ln() * n).exp() } else { T::zero() };
+            let sigma = if base.re() > 0.0 {
+                k * (base.ln() * n).exp()
+            } else {
+                T::zero()
+            };
             // region 2: θ = θ_ex + d2·u, same σ (see module docs)
             let th2 = t_ex + d2 * u;
             let s2 = th2.sin();
@@ -449,7 +514,8 @@ impl Model for PaperModel {
 
 /// The paper's reference point (Tables I and II, c as the bare number 0.2 read as Pa),
 /// in registry order. The same values live, with provenance, in `data/`; a test checks that
-/// the two agree.
+/// the two agree. φ = 0.5236 is the paper's printed value, not π/6.
+#[allow(clippy::approx_constant)]
 pub const REFERENCE: [f64; 22] = [
     0.00762, 0.015, 0.1, 24.0, 2.28, 0.0873, 0.029, 0.33, 0.5236, -0.0349, 0.1, 0.11, 9.81, 0.0,
     0.2, 1650.0, 212.2, 677.5, 0.0175, 0.029, 1.4, 0.32,
@@ -591,7 +657,11 @@ mod tests {
         let mut od = vec![Dual64::from(0.0); OUTPUTS.len()];
         m.outputs_generic(&xd, &mut od, 1.0);
         for (a, b) in plain.iter().zip(&od) {
-            assert!((a - b.re).abs() <= 1e-12 * a.abs().max(1e-300), "{a} vs {}", b.re);
+            assert!(
+                (a - b.re).abs() <= 1e-12 * a.abs().max(1e-300),
+                "{a} vs {}",
+                b.re
+            );
         }
     }
 }

@@ -32,26 +32,61 @@ pub fn read_evaluated(path: &Path, study: &Study, model: &dyn Model) -> io::Resu
         .map(|&k| f64_col(&df, &model.outputs()[k].column()))
         .collect::<io::Result<Vec<_>>>()?;
     let st = df.column("status").map_err(pl)?.str().map_err(pl)?;
-    let valid = st.iter().map(|s| s == Some(crate::runner::STATUS_OK)).collect();
-    Ok(Evaluated { inputs, outputs, valid })
+    let valid = st
+        .iter()
+        .map(|s| s == Some(crate::runner::STATUS_OK))
+        .collect();
+    Ok(Evaluated {
+        inputs,
+        outputs,
+        valid,
+    })
 }
 
 fn tidy_frame(rows: &[Tidy]) -> io::Result<DataFrame> {
     let cols = vec![
-        Column::new("output".into(), rows.iter().map(|r| r.output.clone()).collect::<Vec<_>>()),
-        Column::new("parameter".into(), rows.iter().map(|r| r.parameter.clone()).collect::<Vec<_>>()),
-        Column::new("index".into(), rows.iter().map(|r| r.index.clone()).collect::<Vec<_>>()),
-        Column::new("estimate".into(), rows.iter().map(|r| r.estimate).collect::<Vec<_>>()),
-        Column::new("ci_low".into(), rows.iter().map(|r| r.ci_low).collect::<Vec<_>>()),
-        Column::new("ci_high".into(), rows.iter().map(|r| r.ci_high).collect::<Vec<_>>()),
-        Column::new("n_used".into(), rows.iter().map(|r| r.n_used).collect::<Vec<_>>()),
-        Column::new("method".into(), rows.iter().map(|r| r.method.clone()).collect::<Vec<_>>()),
+        Column::new(
+            "output".into(),
+            rows.iter().map(|r| r.output.clone()).collect::<Vec<_>>(),
+        ),
+        Column::new(
+            "parameter".into(),
+            rows.iter().map(|r| r.parameter.clone()).collect::<Vec<_>>(),
+        ),
+        Column::new(
+            "index".into(),
+            rows.iter().map(|r| r.index.clone()).collect::<Vec<_>>(),
+        ),
+        Column::new(
+            "estimate".into(),
+            rows.iter().map(|r| r.estimate).collect::<Vec<_>>(),
+        ),
+        Column::new(
+            "ci_low".into(),
+            rows.iter().map(|r| r.ci_low).collect::<Vec<_>>(),
+        ),
+        Column::new(
+            "ci_high".into(),
+            rows.iter().map(|r| r.ci_high).collect::<Vec<_>>(),
+        ),
+        Column::new(
+            "n_used".into(),
+            rows.iter().map(|r| r.n_used).collect::<Vec<_>>(),
+        ),
+        Column::new(
+            "method".into(),
+            rows.iter().map(|r| r.method.clone()).collect::<Vec<_>>(),
+        ),
     ];
     DataFrame::new(rows.len(), cols).map_err(pl)
 }
 
 /// Write every non-empty table of `res` into `dir`. Returns the file names written.
-pub fn write_global(dir: &Path, res: &GlobalResults, md: &[(String, String)]) -> io::Result<Vec<String>> {
+pub fn write_global(
+    dir: &Path,
+    res: &GlobalResults,
+    md: &[(String, String)],
+) -> io::Result<Vec<String>> {
     let mut written = Vec::new();
     for (name, rows) in [
         ("sobol", &res.sobol),
@@ -74,19 +109,46 @@ pub fn write_global(dir: &Path, res: &GlobalResults, md: &[(String, String)]) ->
         let mut df = DataFrame::new(
             c.len(),
             vec![
-                Column::new("output".into(), c.iter().map(|r| r.output.clone()).collect::<Vec<_>>()),
-                Column::new("parameter".into(), c.iter().map(|r| r.parameter.clone()).collect::<Vec<_>>()),
-                Column::new("index".into(), c.iter().map(|r| r.index.clone()).collect::<Vec<_>>()),
-                Column::new("n_base".into(), c.iter().map(|r| r.n_base).collect::<Vec<_>>()),
-                Column::new("estimate".into(), c.iter().map(|r| r.estimate).collect::<Vec<_>>()),
-                Column::new("ci_low".into(), c.iter().map(|r| r.ci_low).collect::<Vec<_>>()),
-                Column::new("ci_high".into(), c.iter().map(|r| r.ci_high).collect::<Vec<_>>()),
-                Column::new("converged".into(), c.iter().map(|r| r.converged).collect::<Vec<_>>()),
+                Column::new(
+                    "output".into(),
+                    c.iter().map(|r| r.output.clone()).collect::<Vec<_>>(),
+                ),
+                Column::new(
+                    "parameter".into(),
+                    c.iter().map(|r| r.parameter.clone()).collect::<Vec<_>>(),
+                ),
+                Column::new(
+                    "index".into(),
+                    c.iter().map(|r| r.index.clone()).collect::<Vec<_>>(),
+                ),
+                Column::new(
+                    "n_base".into(),
+                    c.iter().map(|r| r.n_base).collect::<Vec<_>>(),
+                ),
+                Column::new(
+                    "estimate".into(),
+                    c.iter().map(|r| r.estimate).collect::<Vec<_>>(),
+                ),
+                Column::new(
+                    "ci_low".into(),
+                    c.iter().map(|r| r.ci_low).collect::<Vec<_>>(),
+                ),
+                Column::new(
+                    "ci_high".into(),
+                    c.iter().map(|r| r.ci_high).collect::<Vec<_>>(),
+                ),
+                Column::new(
+                    "converged".into(),
+                    c.iter().map(|r| r.converged).collect::<Vec<_>>(),
+                ),
             ],
         )
         .map_err(pl)?;
         let mut md = md.to_vec();
-        md.push(("grouser.convergence_rule".into(), crate::runner::analyze::CONVERGENCE_RULE.into()));
+        md.push((
+            "grouser.convergence_rule".into(),
+            crate::runner::analyze::CONVERGENCE_RULE.into(),
+        ));
         write_atomic(&dir.join("convergence.parquet"), &mut df, Some(md))?;
         written.push("convergence.parquet".into());
     }
@@ -95,10 +157,22 @@ pub fn write_global(dir: &Path, res: &GlobalResults, md: &[(String, String)]) ->
         let mut df = DataFrame::new(
             r.len(),
             vec![
-                Column::new("output".into(), r.iter().map(|x| x.output.clone()).collect::<Vec<_>>()),
-                Column::new("parameter".into(), r.iter().map(|x| x.parameter.clone()).collect::<Vec<_>>()),
-                Column::new("measure".into(), r.iter().map(|x| x.measure.clone()).collect::<Vec<_>>()),
-                Column::new("value".into(), r.iter().map(|x| x.value).collect::<Vec<_>>()),
+                Column::new(
+                    "output".into(),
+                    r.iter().map(|x| x.output.clone()).collect::<Vec<_>>(),
+                ),
+                Column::new(
+                    "parameter".into(),
+                    r.iter().map(|x| x.parameter.clone()).collect::<Vec<_>>(),
+                ),
+                Column::new(
+                    "measure".into(),
+                    r.iter().map(|x| x.measure.clone()).collect::<Vec<_>>(),
+                ),
+                Column::new(
+                    "value".into(),
+                    r.iter().map(|x| x.value).collect::<Vec<_>>(),
+                ),
                 Column::new("rank".into(), r.iter().map(|x| x.rank).collect::<Vec<_>>()),
             ],
         )
@@ -111,12 +185,30 @@ pub fn write_global(dir: &Path, res: &GlobalResults, md: &[(String, String)]) ->
         let mut df = DataFrame::new(
             a.len(),
             vec![
-                Column::new("output".into(), a.iter().map(|x| x.output.clone()).collect::<Vec<_>>()),
-                Column::new("measure_a".into(), a.iter().map(|x| x.measure_a.clone()).collect::<Vec<_>>()),
-                Column::new("measure_b".into(), a.iter().map(|x| x.measure_b.clone()).collect::<Vec<_>>()),
-                Column::new("spearman".into(), a.iter().map(|x| x.spearman).collect::<Vec<_>>()),
-                Column::new("kendall".into(), a.iter().map(|x| x.kendall).collect::<Vec<_>>()),
-                Column::new("top3_overlap".into(), a.iter().map(|x| x.top3_overlap).collect::<Vec<_>>()),
+                Column::new(
+                    "output".into(),
+                    a.iter().map(|x| x.output.clone()).collect::<Vec<_>>(),
+                ),
+                Column::new(
+                    "measure_a".into(),
+                    a.iter().map(|x| x.measure_a.clone()).collect::<Vec<_>>(),
+                ),
+                Column::new(
+                    "measure_b".into(),
+                    a.iter().map(|x| x.measure_b.clone()).collect::<Vec<_>>(),
+                ),
+                Column::new(
+                    "spearman".into(),
+                    a.iter().map(|x| x.spearman).collect::<Vec<_>>(),
+                ),
+                Column::new(
+                    "kendall".into(),
+                    a.iter().map(|x| x.kendall).collect::<Vec<_>>(),
+                ),
+                Column::new(
+                    "top3_overlap".into(),
+                    a.iter().map(|x| x.top3_overlap).collect::<Vec<_>>(),
+                ),
             ],
         )
         .map_err(pl)?;
@@ -141,11 +233,19 @@ pub fn render_rankings(res: &GlobalResults, output: &str) -> String {
         return String::new();
     }
     let mut params: Vec<String> = Vec::new();
-    for r in res.rankings.iter().filter(|r| r.output == output && r.measure == measures[measures.len() - 1]) {
+    for r in res
+        .rankings
+        .iter()
+        .filter(|r| r.output == output && r.measure == measures[measures.len() - 1])
+    {
         params.push(r.parameter.clone());
     }
     let mut s = String::new();
-    let _ = writeln!(s, "rankings for {output} (value [rank]); parameters ordered by {}", measures[measures.len() - 1]);
+    let _ = writeln!(
+        s,
+        "rankings for {output} (value [rank]); parameters ordered by {}",
+        measures[measures.len() - 1]
+    );
     let _ = write!(s, "{:<10}", "parameter");
     for m in &measures {
         let _ = write!(s, " {:>22}", m);
@@ -154,7 +254,11 @@ pub fn render_rankings(res: &GlobalResults, output: &str) -> String {
     for p in &params {
         let _ = write!(s, "{p:<10}");
         for m in &measures {
-            match res.rankings.iter().find(|r| r.output == output && &r.parameter == p && &r.measure == m) {
+            match res
+                .rankings
+                .iter()
+                .find(|r| r.output == output && &r.parameter == p && &r.measure == m)
+            {
                 Some(r) => {
                     let _ = write!(s, " {:>17.3e} [{:>2}]", r.value, r.rank);
                 }
@@ -166,7 +270,11 @@ pub fn render_rankings(res: &GlobalResults, output: &str) -> String {
         let _ = writeln!(s);
     }
     for a in res.agreement.iter().filter(|a| a.output == output) {
-        let _ = writeln!(s, "  {} vs {}: Spearman {:.3}, Kendall {:.3}, top-3 overlap {:.2}", a.measure_a, a.measure_b, a.spearman, a.kendall, a.top3_overlap);
+        let _ = writeln!(
+            s,
+            "  {} vs {}: Spearman {:.3}, Kendall {:.3}, top-3 overlap {:.2}",
+            a.measure_a, a.measure_b, a.spearman, a.kendall, a.top3_overlap
+        );
     }
     s
 }

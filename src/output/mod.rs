@@ -79,7 +79,11 @@ pub fn study_metadata(study: &Study, model: &dyn Model, rows: u64) -> Vec<(Strin
 }
 
 /// Write `df` to `path` atomically: a temporary file, fsync, rename, fsync of the folder.
-pub fn write_atomic(path: &Path, df: &mut DataFrame, metadata: Option<Vec<(String, String)>>) -> io::Result<()> {
+pub fn write_atomic(
+    path: &Path,
+    df: &mut DataFrame,
+    metadata: Option<Vec<(String, String)>>,
+) -> io::Result<()> {
     let tmp = path.with_extension("parquet.tmp");
     {
         let file = File::create(&tmp)?;
@@ -102,7 +106,8 @@ pub fn write_atomic(path: &Path, df: &mut DataFrame, metadata: Option<Vec<(Strin
 
 /// Read a Parquet file into a frame.
 pub fn read(path: &Path) -> io::Result<DataFrame> {
-    let f = File::open(path).map_err(|e| io::Error::new(e.kind(), format!("{}: {e}", path.display())))?;
+    let f = File::open(path)
+        .map_err(|e| io::Error::new(e.kind(), format!("{}: {e}", path.display())))?;
     ParquetReader::new(f).finish().map_err(pl)
 }
 
@@ -114,7 +119,11 @@ pub fn read_metadata(path: &Path) -> io::Result<Vec<(String, String)>> {
     Ok(md
         .key_value_metadata()
         .as_ref()
-        .map(|kv| kv.iter().map(|k| (k.key.clone(), k.value.clone().unwrap_or_default())).collect())
+        .map(|kv| {
+            kv.iter()
+                .map(|k| (k.key.clone(), k.value.clone().unwrap_or_default()))
+                .collect()
+        })
         .unwrap_or_default())
 }
 
@@ -132,25 +141,44 @@ pub fn sample_columns(study: &Study, model: &dyn Model) -> Vec<String> {
 pub fn chunk_frame(study: &Study, model: &dyn Model, ch: &ChunkResult) -> io::Result<DataFrame> {
     let n = ch.status.len();
     let mut cols: Vec<Column> = Vec::new();
-    cols.push(Column::new("sample".into(), ch.rows.clone().collect::<Vec<u64>>()));
+    cols.push(Column::new(
+        "sample".into(),
+        ch.rows.clone().collect::<Vec<u64>>(),
+    ));
     cols.push(Column::new("block".into(), ch.block.clone()));
     for (p, v) in study.registry.specs.iter().zip(&ch.params) {
         cols.push(Column::new(p.column().as_str().into(), v.clone()));
     }
     for (&k, v) in study.outputs.iter().zip(&ch.outputs) {
-        cols.push(Column::new(model.outputs()[k].column().as_str().into(), v.clone()));
+        cols.push(Column::new(
+            model.outputs()[k].column().as_str().into(),
+            v.clone(),
+        ));
     }
-    cols.push(Column::new("status".into(), ch.status.iter().map(|s| s.to_string()).collect::<Vec<_>>()));
+    cols.push(Column::new(
+        "status".into(),
+        ch.status.iter().map(|s| s.to_string()).collect::<Vec<_>>(),
+    ));
     cols.push(Column::new("reason".into(), ch.reason.clone()));
     DataFrame::new(n, cols).map_err(pl)
 }
 
 /// The frame of one chunk's trajectory records.
-pub fn trajectory_frame(study: &Study, model: &dyn Model, ch: &ChunkResult) -> io::Result<DataFrame> {
+pub fn trajectory_frame(
+    study: &Study,
+    model: &dyn Model,
+    ch: &ChunkResult,
+) -> io::Result<DataFrame> {
     let n = ch.trajectory.len();
     let mut cols: Vec<Column> = vec![
-        Column::new("sample".into(), ch.trajectory.iter().map(|r| r.0).collect::<Vec<u64>>()),
-        Column::new("t_s".into(), ch.trajectory.iter().map(|r| r.1).collect::<Vec<f64>>()),
+        Column::new(
+            "sample".into(),
+            ch.trajectory.iter().map(|r| r.0).collect::<Vec<u64>>(),
+        ),
+        Column::new(
+            "t_s".into(),
+            ch.trajectory.iter().map(|r| r.1).collect::<Vec<f64>>(),
+        ),
     ];
     for (j, &k) in study.outputs.iter().enumerate() {
         cols.push(Column::new(
@@ -201,7 +229,10 @@ pub fn committed_chunks(dir: &Path) -> io::Result<BTreeSet<u64>> {
     };
     for e in entries {
         let name = e?.file_name().to_string_lossy().to_string();
-        if let Some(num) = name.strip_prefix("chunk-").and_then(|r| r.strip_suffix(".parquet")) {
+        if let Some(num) = name
+            .strip_prefix("chunk-")
+            .and_then(|r| r.strip_suffix(".parquet"))
+        {
             if let Ok(c) = num.parse() {
                 set.insert(c);
             }
@@ -213,7 +244,13 @@ pub fn committed_chunks(dir: &Path) -> io::Result<BTreeSet<u64>> {
 /// Stream chunk files (each found in one of `dirs`) into one file at `out`, with row
 /// groups of `ROW_GROUP` rows and the study's metadata. Memory stays at about one row
 /// group. `traj` selects the trajectory files instead of the sample files.
-pub fn assemble(dirs: &[PathBuf], n_chunks: u64, out: &Path, metadata: Vec<(String, String)>, traj: bool) -> io::Result<u64> {
+pub fn assemble(
+    dirs: &[PathBuf],
+    n_chunks: u64,
+    out: &Path,
+    metadata: Vec<(String, String)>,
+    traj: bool,
+) -> io::Result<u64> {
     let tmp = out.with_extension("parquet.tmp");
     let file = File::create(&tmp)?;
     let mut writer: Option<BatchedWriter<File>> = None;
@@ -231,14 +268,35 @@ pub fn assemble(dirs: &[PathBuf], n_chunks: u64, out: &Path, metadata: Vec<(Stri
             );
         }
         df.rechunk_mut();
-        writer.as_mut().expect("writer just created").write_batch(df).map_err(pl)
+        writer
+            .as_mut()
+            .expect("writer just created")
+            .write_batch(df)
+            .map_err(pl)
     };
     for c in 0..n_chunks {
         let path = dirs
             .iter()
-            .map(|d| if traj { traj_path(d, c) } else { chunk_path(d, c) })
+            .map(|d| {
+                if traj {
+                    traj_path(d, c)
+                } else {
+                    chunk_path(d, c)
+                }
+            })
             .find(|p| p.exists())
-            .ok_or_else(|| io::Error::new(io::ErrorKind::NotFound, format!("chunk {c} is missing from {}", dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", "))))?;
+            .ok_or_else(|| {
+                io::Error::new(
+                    io::ErrorKind::NotFound,
+                    format!(
+                        "chunk {c} is missing from {}",
+                        dirs.iter()
+                            .map(|d| d.display().to_string())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                )
+            })?;
         let df = read(&path)?;
         rows += df.height() as u64;
         let mut acc = match pending.take() {
@@ -289,7 +347,10 @@ pub struct Manifest {
 
 impl Manifest {
     pub fn write(&self, path: &Path) -> io::Result<()> {
-        let shard = self.shard.map(|(k, n)| format!("{k}/{n}")).unwrap_or_else(|| "none".into());
+        let shard = self
+            .shard
+            .map(|(k, n)| format!("{k}/{n}"))
+            .unwrap_or_else(|| "none".into());
         let text = format!(
             "# grouser run manifest: the checkpoints in this folder belong to this study\nstudy_hash = {}\nstudy_file = {}\ntotal_rows = {}\nchunk = {}\nn_chunks = {}\nshard = {shard}\n",
             self.study_hash,
@@ -309,17 +370,36 @@ impl Manifest {
         let text = fs::read_to_string(path)?;
         let get = |k: &str| -> io::Result<String> {
             text.lines()
-                .find_map(|l| l.strip_prefix(k).and_then(|r| r.trim_start().strip_prefix('=')).map(|v| v.trim().to_string()))
-                .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidData, format!("{}: missing `{k}`", path.display())))
+                .find_map(|l| {
+                    l.strip_prefix(k)
+                        .and_then(|r| r.trim_start().strip_prefix('='))
+                        .map(|v| v.trim().to_string())
+                })
+                .ok_or_else(|| {
+                    io::Error::new(
+                        io::ErrorKind::InvalidData,
+                        format!("{}: missing `{k}`", path.display()),
+                    )
+                })
         };
         let num = |k: &str| -> io::Result<u64> {
-            get(k)?.parse().map_err(|_| io::Error::new(io::ErrorKind::InvalidData, format!("{}: bad `{k}`", path.display())))
+            get(k)?.parse().map_err(|_| {
+                io::Error::new(
+                    io::ErrorKind::InvalidData,
+                    format!("{}: bad `{k}`", path.display()),
+                )
+            })
         };
         let shard = match get("shard")?.as_str() {
             "none" => None,
             s => {
-                let (k, n) = s.split_once('/').ok_or_else(|| io::Error::new(io::ErrorKind::InvalidData, "bad shard"))?;
-                Some((k.parse().map_err(|_| io::Error::other("bad shard"))?, n.parse().map_err(|_| io::Error::other("bad shard"))?))
+                let (k, n) = s
+                    .split_once('/')
+                    .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidData, "bad shard"))?;
+                Some((
+                    k.parse().map_err(|_| io::Error::other("bad shard"))?,
+                    n.parse().map_err(|_| io::Error::other("bad shard"))?,
+                ))
             }
         };
         Ok(Manifest {
@@ -339,7 +419,10 @@ pub fn count_failures(dir: &Path, chunks: std::ops::Range<u64>) -> io::Result<u6
     for c in chunks {
         let df = read(&chunk_path(dir, c))?;
         let st = df.column("status").map_err(pl)?.str().map_err(pl)?;
-        n += st.iter().filter(|s| *s != Some(crate::runner::STATUS_OK)).count() as u64;
+        n += st
+            .iter()
+            .filter(|s| *s != Some(crate::runner::STATUS_OK))
+            .count() as u64;
     }
     Ok(n)
 }

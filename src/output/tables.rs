@@ -18,34 +18,68 @@ fn smooth_label(s: &Smoothness) -> (&'static str, Option<String>) {
 }
 
 /// Write `local.parquet`.
-pub fn write_local(path: &Path, model: &dyn Model, r: &LocalResult, metadata: Vec<(String, String)>) -> io::Result<()> {
+pub fn write_local(
+    path: &Path,
+    model: &dyn Model,
+    r: &LocalResult,
+    metadata: Vec<(String, String)>,
+) -> io::Result<()> {
     let specs = model.registry().specs;
     let outs = model.outputs();
     let rows = &r.rows;
-    let s = |f: &dyn Fn(&crate::analysis::local::LocalRow) -> String| rows.iter().map(f).collect::<Vec<String>>();
-    let o = |f: &dyn Fn(&crate::analysis::local::LocalRow) -> Option<f64>| rows.iter().map(f).collect::<Vec<Option<f64>>>();
+    let s = |f: &dyn Fn(&crate::analysis::local::LocalRow) -> String| {
+        rows.iter().map(f).collect::<Vec<String>>()
+    };
+    let o = |f: &dyn Fn(&crate::analysis::local::LocalRow) -> Option<f64>| {
+        rows.iter().map(f).collect::<Vec<Option<f64>>>()
+    };
     let cols = vec![
         Column::new("parameter".into(), s(&|x| specs[x.param].key.to_string())),
         Column::new("symbol".into(), s(&|x| specs[x.param].symbol.to_string())),
         Column::new("unit".into(), s(&|x| specs[x.param].unit.to_string())),
         Column::new("output".into(), s(&|x| outs[x.output].key.to_string())),
-        Column::new("output_unit".into(), s(&|x| outs[x.output].unit.to_string())),
+        Column::new(
+            "output_unit".into(),
+            s(&|x| outs[x.output].unit.to_string()),
+        ),
         Column::new("x".into(), o(&|x| Some(x.x))),
         Column::new("f".into(), o(&|x| Some(x.f))),
         Column::new("derivative_ad".into(), o(&|x| x.ad)),
-        Column::new("derivative_fd".into(), o(&|x| x.fd.is_finite().then_some(x.fd))),
+        Column::new(
+            "derivative_fd".into(),
+            o(&|x| x.fd.is_finite().then_some(x.fd)),
+        ),
         Column::new("fd_step".into(), o(&|x| Some(x.fd_step))),
-        Column::new("fd_stencil".into(), s(&|x| x.fd_stencil.label().to_string())),
+        Column::new(
+            "fd_stencil".into(),
+            s(&|x| x.fd_stencil.label().to_string()),
+        ),
         Column::new("eq17_mean".into(), o(&|x| x.eq17.as_ref().map(|e| e.mean))),
         Column::new("eq17_sd".into(), o(&|x| x.eq17.as_ref().map(|e| e.sd))),
-        Column::new("eq17_final_step".into(), o(&|x| x.eq17.as_ref().map(|e| e.final_step))),
-        Column::new("eq17_stencil".into(), rows.iter().map(|x| x.eq17.as_ref().map(|e| e.stencil.label().to_string())).collect::<Vec<Option<String>>>()),
+        Column::new(
+            "eq17_final_step".into(),
+            o(&|x| x.eq17.as_ref().map(|e| e.final_step)),
+        ),
+        Column::new(
+            "eq17_stencil".into(),
+            rows.iter()
+                .map(|x| x.eq17.as_ref().map(|e| e.stencil.label().to_string()))
+                .collect::<Vec<Option<String>>>(),
+        ),
         Column::new("elasticity".into(), o(&|x| x.elasticity)),
         Column::new("sigma".into(), o(&|x| x.sigma)),
         Column::new("uncertainty_contribution".into(), o(&|x| x.uncertainty)),
         Column::new("fosm_share".into(), o(&|x| x.fosm_share)),
-        Column::new("smoothness".into(), s(&|x| smooth_label(&x.smoothness).0.to_string())),
-        Column::new("note".into(), rows.iter().map(|x| smooth_label(&x.smoothness).1).collect::<Vec<Option<String>>>()),
+        Column::new(
+            "smoothness".into(),
+            s(&|x| smooth_label(&x.smoothness).0.to_string()),
+        ),
+        Column::new(
+            "note".into(),
+            rows.iter()
+                .map(|x| smooth_label(&x.smoothness).1)
+                .collect::<Vec<Option<String>>>(),
+        ),
     ];
     let mut df = DataFrame::new(rows.len(), cols).map_err(pl)?;
     write_atomic(path, &mut df, Some(metadata))
@@ -62,8 +96,16 @@ pub fn render_local(model: &dyn Model, r: &LocalResult, output: usize) -> String
         db.partial_cmp(&da).unwrap_or(std::cmp::Ordering::Equal)
     });
     let mut s = String::new();
-    let _ = writeln!(s, "∂{}/∂x at the base point ({} = {:.4e} {})", o.key, o.key, r.values[output], o.unit);
-    let _ = writeln!(s, "{:<10} {:>11} {:>11} {:>10} {:>10} {:>10} {:>8}  note", "parameter", "exact (AD)", "Eq. 17", "Eq. 17 sd", "elasticity", "|∂f/∂x|·σ", "stencil");
+    let _ = writeln!(
+        s,
+        "∂{}/∂x at the base point ({} = {:.4e} {})",
+        o.key, o.key, r.values[output], o.unit
+    );
+    let _ = writeln!(
+        s,
+        "{:<10} {:>11} {:>11} {:>10} {:>10} {:>10} {:>8}  note",
+        "parameter", "exact (AD)", "Eq. 17", "Eq. 17 sd", "elasticity", "|∂f/∂x|·σ", "stencil"
+    );
     for k in idx {
         let row = r.row(k, output);
         let e17 = row.eq17.as_ref();
@@ -77,10 +119,16 @@ pub fn render_local(model: &dyn Model, r: &LocalResult, output: usize) -> String
             "{:<10} {:>11.3e} {:>11} {:>10} {:>10} {:>10} {:>8}  {}",
             specs[k].key,
             row.derivative(),
-            e17.map(|e| format!("{:.3e}", e.mean)).unwrap_or_else(|| "-".into()),
-            e17.map(|e| format!("{:.2e}", e.sd)).unwrap_or_else(|| "-".into()),
-            row.elasticity.map(|e| format!("{e:.3}")).unwrap_or_else(|| "-".into()),
-            row.uncertainty.map(|u| format!("{u:.2e}")).unwrap_or_else(|| "-".into()),
+            e17.map(|e| format!("{:.3e}", e.mean))
+                .unwrap_or_else(|| "-".into()),
+            e17.map(|e| format!("{:.2e}", e.sd))
+                .unwrap_or_else(|| "-".into()),
+            row.elasticity
+                .map(|e| format!("{e:.3}"))
+                .unwrap_or_else(|| "-".into()),
+            row.uncertainty
+                .map(|u| format!("{u:.2e}"))
+                .unwrap_or_else(|| "-".into()),
             row.fd_stencil.label(),
             note
         );

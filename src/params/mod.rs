@@ -226,8 +226,13 @@ pub struct ParamSet {
 /// Why a set of values cannot be assembled into a `ParamSet`.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SetError {
-    #[error("parameter `{key}` is missing: add `{key} = <value>` (unit {unit}) to one of the set files")]
-    Missing { key: &'static str, unit: &'static str },
+    #[error(
+        "parameter `{key}` is missing: add `{key} = <value>` (unit {unit}) to one of the set files"
+    )]
+    Missing {
+        key: &'static str,
+        unit: &'static str,
+    },
     #[error("unknown parameter `{key}`{hint}: the model's parameters are {known}")]
     Unknown {
         key: String,
@@ -376,7 +381,11 @@ mod tests {
         let mut extra = entries.clone();
         extra.push(("thetaen".into(), 1.0, None, "t".into()));
         let e = ParamSet::from_entries(reg, &extra).unwrap_err();
-        assert!(e[0].to_string().contains("did you mean `theta_en`"), "{}", e[0]);
+        assert!(
+            e[0].to_string().contains("did you mean `theta_en`"),
+            "{}",
+            e[0]
+        );
         let mut dup = entries.clone();
         dup.push(("m".into(), 2.0, None, "u".into()));
         let e = ParamSet::from_entries(reg, &dup).unwrap_err();

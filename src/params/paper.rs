@@ -20,27 +20,153 @@ macro_rules! p {
 /// Parameters in the paper's table order: Table I (rover) then Table II (environment).
 pub static SPECS: [ParamSpec; 22] = [
     p!("w_w", "w_w", "wheel width", "m", Domain::Positive, Rover),
-    p!("h_g", "h_g", "grouser height", "m", Domain::NonNegative, Rover),
+    p!(
+        "h_g",
+        "h_g",
+        "grouser height",
+        "m",
+        Domain::NonNegative,
+        Rover
+    ),
     p!("w_r", "w_r", "wheel radius", "m", Domain::Positive, Rover),
-    p!("n_g", "n_g", "number of grousers", "1", Domain::IntegerAtLeast(1), Rover),
+    p!(
+        "n_g",
+        "n_g",
+        "number of grousers",
+        "1",
+        Domain::IntegerAtLeast(1),
+        Rover
+    ),
     p!("m", "m", "rover mass", "kg", Domain::Positive, Rover),
-    p!("theta_en", "θ_en", "wheel entry angle", "rad", Domain::OpenClosed(0.0, FRAC_PI_2), Environment),
-    p!("k_x", "k_x", "longitudinal shear deformation modulus", "m", Domain::Positive, Environment),
-    p!("a1", "a_1", "θ_max model parameter a1", "1", Domain::Real, Environment),
-    p!("phi", "φ", "internal friction angle", "rad", Domain::ClosedOpen(0.0, FRAC_PI_2), Environment),
-    p!("theta_ex", "θ_ex", "wheel exit angle", "rad", Domain::Open(-FRAC_PI_2, FRAC_PI_2), Environment),
-    p!("s", "s", "slip ratio", "1", Domain::Open(-1.0, 1.0), Environment),
-    p!("a2", "a_2", "θ_max model parameter a2", "1", Domain::Real, Environment),
-    p!("g", "g", "gravitational acceleration", "m/s^2", Domain::Positive, Environment),
-    p!("q", "q", "surcharge", "Pa", Domain::NonNegative, Environment),
+    p!(
+        "theta_en",
+        "θ_en",
+        "wheel entry angle",
+        "rad",
+        Domain::OpenClosed(0.0, FRAC_PI_2),
+        Environment
+    ),
+    p!(
+        "k_x",
+        "k_x",
+        "longitudinal shear deformation modulus",
+        "m",
+        Domain::Positive,
+        Environment
+    ),
+    p!(
+        "a1",
+        "a_1",
+        "θ_max model parameter a1",
+        "1",
+        Domain::Real,
+        Environment
+    ),
+    p!(
+        "phi",
+        "φ",
+        "internal friction angle",
+        "rad",
+        Domain::ClosedOpen(0.0, FRAC_PI_2),
+        Environment
+    ),
+    p!(
+        "theta_ex",
+        "θ_ex",
+        "wheel exit angle",
+        "rad",
+        Domain::Open(-FRAC_PI_2, FRAC_PI_2),
+        Environment
+    ),
+    p!(
+        "s",
+        "s",
+        "slip ratio",
+        "1",
+        Domain::Open(-1.0, 1.0),
+        Environment
+    ),
+    p!(
+        "a2",
+        "a_2",
+        "θ_max model parameter a2",
+        "1",
+        Domain::Real,
+        Environment
+    ),
+    p!(
+        "g",
+        "g",
+        "gravitational acceleration",
+        "m/s^2",
+        Domain::Positive,
+        Environment
+    ),
+    p!(
+        "q",
+        "q",
+        "surcharge",
+        "Pa",
+        Domain::NonNegative,
+        Environment
+    ),
     p!("c", "c", "cohesion", "Pa", Domain::NonNegative, Environment),
-    p!("rho", "ρ", "soil mass density", "kg/m^3", Domain::Positive, Environment),
-    p!("K_p", "K_p", "Bekker (Reece) coefficient of density", "1", Domain::NonNegative, Environment),
-    p!("K_c", "K_c", "Bekker (Reece) coefficient of cohesion", "1", Domain::NonNegative, Environment),
-    p!("beta", "β", "lateral slip angle", "rad", Domain::Open(-FRAC_PI_2, FRAC_PI_2), Environment),
-    p!("k_y", "k_y", "lateral shear deformation modulus", "m", Domain::Positive, Environment),
-    p!("n0", "n_0", "nominal sinkage exponent", "1", Domain::Positive, Environment),
-    p!("n1", "n_1", "slip-sinkage exponent", "1", Domain::Real, Environment),
+    p!(
+        "rho",
+        "ρ",
+        "soil mass density",
+        "kg/m^3",
+        Domain::Positive,
+        Environment
+    ),
+    p!(
+        "K_p",
+        "K_p",
+        "Bekker (Reece) coefficient of density",
+        "1",
+        Domain::NonNegative,
+        Environment
+    ),
+    p!(
+        "K_c",
+        "K_c",
+        "Bekker (Reece) coefficient of cohesion",
+        "1",
+        Domain::NonNegative,
+        Environment
+    ),
+    p!(
+        "beta",
+        "β",
+        "lateral slip angle",
+        "rad",
+        Domain::Open(-FRAC_PI_2, FRAC_PI_2),
+        Environment
+    ),
+    p!(
+        "k_y",
+        "k_y",
+        "lateral shear deformation modulus",
+        "m",
+        Domain::Positive,
+        Environment
+    ),
+    p!(
+        "n0",
+        "n_0",
+        "nominal sinkage exponent",
+        "1",
+        Domain::Positive,
+        Environment
+    ),
+    p!(
+        "n1",
+        "n_1",
+        "slip-sinkage exponent",
+        "1",
+        Domain::Real,
+        Environment
+    ),
 ];
 
 /// The registry of the `paper-2023` model.
@@ -79,11 +205,27 @@ mod tests {
     #[test]
     fn indices_match_keys() {
         let keys = [
-            (idx::W_W, "w_w"), (idx::H_G, "h_g"), (idx::W_R, "w_r"), (idx::N_G, "n_g"),
-            (idx::M, "m"), (idx::THETA_EN, "theta_en"), (idx::K_X, "k_x"), (idx::A1, "a1"),
-            (idx::PHI, "phi"), (idx::THETA_EX, "theta_ex"), (idx::S, "s"), (idx::A2, "a2"),
-            (idx::G, "g"), (idx::Q, "q"), (idx::C, "c"), (idx::RHO, "rho"), (idx::K_P, "K_p"),
-            (idx::K_C, "K_c"), (idx::BETA, "beta"), (idx::K_Y, "k_y"), (idx::N0, "n0"),
+            (idx::W_W, "w_w"),
+            (idx::H_G, "h_g"),
+            (idx::W_R, "w_r"),
+            (idx::N_G, "n_g"),
+            (idx::M, "m"),
+            (idx::THETA_EN, "theta_en"),
+            (idx::K_X, "k_x"),
+            (idx::A1, "a1"),
+            (idx::PHI, "phi"),
+            (idx::THETA_EX, "theta_ex"),
+            (idx::S, "s"),
+            (idx::A2, "a2"),
+            (idx::G, "g"),
+            (idx::Q, "q"),
+            (idx::C, "c"),
+            (idx::RHO, "rho"),
+            (idx::K_P, "K_p"),
+            (idx::K_C, "K_c"),
+            (idx::BETA, "beta"),
+            (idx::K_Y, "k_y"),
+            (idx::N0, "n0"),
             (idx::N1, "n1"),
         ];
         for (i, k) in keys {

@@ -91,7 +91,14 @@ fn opt(v: f64) -> Option<f64> {
     v.is_finite().then_some(v)
 }
 
-fn tidy(output: &str, parameter: &str, index: &str, e: &crate::analysis::global::stats::Estimate, n: usize, method: &str) -> Tidy {
+fn tidy(
+    output: &str,
+    parameter: &str,
+    index: &str,
+    e: &crate::analysis::global::stats::Estimate,
+    n: usize,
+    method: &str,
+) -> Tidy {
     Tidy {
         output: output.into(),
         parameter: parameter.into(),
@@ -124,9 +131,13 @@ fn random_rows(study: &Study, n_rows: usize) -> Vec<usize> {
         DesignSpec::Saltelli { second_order, .. } => {
             let d = study.inputs.len();
             let step = if second_order { 2 * d + 2 } else { d + 2 };
-            (0..n_rows).filter(|i| i % step == 0 || i % step == step - 1).collect()
+            (0..n_rows)
+                .filter(|i| i % step == 0 || i % step == step - 1)
+                .collect()
         }
-        DesignSpec::MonteCarlo { .. } | DesignSpec::LatinHypercube { .. } | DesignSpec::Sobol { .. } => (0..n_rows).collect(),
+        DesignSpec::MonteCarlo { .. }
+        | DesignSpec::LatinHypercube { .. }
+        | DesignSpec::Sobol { .. } => (0..n_rows).collect(),
         _ => Vec::new(),
     }
 }
@@ -184,19 +195,42 @@ fn germ(dist: &Distribution) -> Option<pce::Germ> {
 
 /// Run the analyses `study` asks for. `local` is the local analysis at the base point, when
 /// one was computed.
-pub fn analyze(study: &Study, model: &dyn Model, ev: &Evaluated, local: Option<&LocalResult>) -> GlobalResults {
+pub fn analyze(
+    study: &Study,
+    model: &dyn Model,
+    ev: &Evaluated,
+    local: Option<&LocalResult>,
+) -> GlobalResults {
     let mut res = GlobalResults::default();
-    let names: Vec<&str> = study.inputs.iter().map(|i| study.registry.specs[i.param].key).collect();
-    let outs: Vec<&str> = study.outputs.iter().map(|&k| model.outputs()[k].key).collect();
+    let names: Vec<&str> = study
+        .inputs
+        .iter()
+        .map(|i| study.registry.specs[i.param].key)
+        .collect();
+    let outs: Vec<&str> = study
+        .outputs
+        .iter()
+        .map(|&k| model.outputs()[k].key)
+        .collect();
     let d = names.len();
     let n_rows = ev.valid.len();
     let seed = study.seed;
 
     // Sobol' indices and convergence.
-    if let (Some(spec), DesignSpec::Saltelli { n, second_order }) = (&study.analyses.sobol, &study.design) {
-        let layout = sobol::SaltelliLayout { n: *n as usize, d, second_order: *second_order };
+    if let (Some(spec), DesignSpec::Saltelli { n, second_order }) =
+        (&study.analyses.sobol, &study.design)
+    {
+        let layout = sobol::SaltelliLayout {
+            n: *n as usize,
+            d,
+            second_order: *second_order,
+        };
         for (o, y) in outs.iter().zip(&ev.outputs) {
-            let opts = sobol::SobolOptions { bootstrap: spec.bootstrap, confidence: spec.confidence, seed };
+            let opts = sobol::SobolOptions {
+                bootstrap: spec.bootstrap,
+                confidence: spec.confidence,
+                seed,
+            };
             match sobol::sobol(&layout, y, &ev.valid, &opts) {
                 Ok(r) => {
                     if r.zero_variance {
@@ -206,25 +240,47 @@ pub fn analyze(study: &Study, model: &dyn Model, ev: &Evaluated, local: Option<&
                         res.warnings.push(format!("output {o}: {} of {} base rows dropped from every index because one of their rows failed", r.n_dropped, r.n_dropped + r.n_used));
                     }
                     for (i, p) in names.iter().enumerate() {
-                        res.sobol.push(tidy(o, p, "S1", &r.s1[i], r.n_used, "saltelli-2010"));
-                        res.sobol.push(tidy(o, p, "S1", &r.s1_janon[i], r.n_used, "janon-2014"));
-                        res.sobol.push(tidy(o, p, "ST", &r.st[i], r.n_used, "jansen-1999"));
+                        res.sobol
+                            .push(tidy(o, p, "S1", &r.s1[i], r.n_used, "saltelli-2010"));
+                        res.sobol
+                            .push(tidy(o, p, "S1", &r.s1_janon[i], r.n_used, "janon-2014"));
+                        res.sobol
+                            .push(tidy(o, p, "ST", &r.st[i], r.n_used, "jansen-1999"));
                     }
                     for s2 in &r.s2 {
-                        res.sobol.push(tidy(o, &format!("{}:{}", names[s2.j], names[s2.k]), "S2", &s2.estimate, r.n_used, "saltelli-2002"));
+                        res.sobol.push(tidy(
+                            o,
+                            &format!("{}:{}", names[s2.j], names[s2.k]),
+                            "S2",
+                            &s2.estimate,
+                            r.n_used,
+                            "saltelli-2002",
+                        ));
                     }
                 }
-                Err(e) => res.warnings.push(format!("output {o}: Sobol' indices not computed: {e}")),
+                Err(e) => res
+                    .warnings
+                    .push(format!("output {o}: Sobol' indices not computed: {e}")),
             }
             // Nested subsets: N/2^k base rows (the first 2^m Sobol' points are a net).
             let mut nb = 64usize.min(*n as usize);
             while nb <= *n as usize {
-                let sub = sobol::SaltelliLayout { n: nb, d, second_order: *second_order };
+                let sub = sobol::SaltelliLayout {
+                    n: nb,
+                    d,
+                    second_order: *second_order,
+                };
                 let rows = nb * sub.step();
-                let opts = sobol::SobolOptions { bootstrap: spec.bootstrap.max(50), confidence: spec.confidence, seed };
+                let opts = sobol::SobolOptions {
+                    bootstrap: spec.bootstrap.max(50),
+                    confidence: spec.confidence,
+                    seed,
+                };
                 if let Ok(r) = sobol::sobol(&sub, &y[..rows], &ev.valid[..rows], &opts) {
                     let max_st = r.st.iter().map(|e| e.value).fold(0.0f64, f64::max);
-                    let ok = r.st.iter().all(|e| (e.ci_high - e.ci_low) / 2.0 < 0.1 * max_st);
+                    let ok =
+                        r.st.iter()
+                            .all(|e| (e.ci_high - e.ci_low) / 2.0 < 0.1 * max_st);
                     for (i, p) in names.iter().enumerate() {
                         for (idx, e) in [("S1", &r.s1[i]), ("ST", &r.st[i])] {
                             res.convergence.push(Convergence {
@@ -249,7 +305,14 @@ pub fn analyze(study: &Study, model: &dyn Model, ev: &Evaluated, local: Option<&
     }
 
     // Morris.
-    if let (true, DesignSpec::Morris { trajectories, levels }) = (study.analyses.morris, &study.design) {
+    if let (
+        true,
+        DesignSpec::Morris {
+            trajectories,
+            levels,
+        },
+    ) = (study.analyses.morris, &study.design)
+    {
         // Morris needs the unit-space grid points: rebuild them from the design.
         if let Ok(design) = study.design.build(d, seed) {
             let mut x = vec![0.0; n_rows * d];
@@ -258,16 +321,43 @@ pub fn analyze(study: &Study, model: &dyn Model, ev: &Evaluated, local: Option<&
             }
             let _ = levels;
             for (o, y) in outs.iter().zip(&ev.outputs) {
-                let opts = morris::MorrisOptions { bootstrap: 100, confidence: 0.95, seed };
+                let opts = morris::MorrisOptions {
+                    bootstrap: 100,
+                    confidence: 0.95,
+                    seed,
+                };
                 match morris::morris(&x, y, &ev.valid, *trajectories as usize, d, &opts) {
                     Ok(r) => {
                         for (i, p) in names.iter().enumerate() {
-                            res.morris.push(plain(o, p, "mu", r.mu[i], r.n_effects[i], "morris-1991"));
-                            res.morris.push(tidy(o, p, "mu_star", &r.mu_star_ci[i], r.n_effects[i], "campolongo-2007"));
-                            res.morris.push(plain(o, p, "sigma", r.sigma[i], r.n_effects[i], "morris-1991"));
+                            res.morris.push(plain(
+                                o,
+                                p,
+                                "mu",
+                                r.mu[i],
+                                r.n_effects[i],
+                                "morris-1991",
+                            ));
+                            res.morris.push(tidy(
+                                o,
+                                p,
+                                "mu_star",
+                                &r.mu_star_ci[i],
+                                r.n_effects[i],
+                                "campolongo-2007",
+                            ));
+                            res.morris.push(plain(
+                                o,
+                                p,
+                                "sigma",
+                                r.sigma[i],
+                                r.n_effects[i],
+                                "morris-1991",
+                            ));
                         }
                     }
-                    Err(e) => res.warnings.push(format!("output {o}: Morris not computed: {e}")),
+                    Err(e) => res
+                        .warnings
+                        .push(format!("output {o}: Morris not computed: {e}")),
                 }
             }
         }
@@ -275,23 +365,49 @@ pub fn analyze(study: &Study, model: &dyn Model, ev: &Evaluated, local: Option<&
 
     let rows = random_rows(study, n_rows);
     let used: Vec<usize> = rows.iter().copied().filter(|&i| ev.valid[i]).collect();
-    let xmat: Vec<f64> = used.iter().flat_map(|&i| ev.inputs.iter().map(move |c| c[i])).collect();
+    let xmat: Vec<f64> = used
+        .iter()
+        .flat_map(|&i| ev.inputs.iter().map(move |c| c[i]))
+        .collect();
 
     // Regression-based measures.
     if study.analyses.regression && used.len() > d + 1 {
         for (o, y) in outs.iter().zip(&ev.outputs) {
             let yv: Vec<f64> = used.iter().map(|&i| y[i]).collect();
-            match (regression::src(&xmat, &yv, used.len(), d), regression::srrc(&xmat, &yv, used.len(), d), regression::prcc(&xmat, &yv, used.len(), d)) {
+            match (
+                regression::src(&xmat, &yv, used.len(), d),
+                regression::srrc(&xmat, &yv, used.len(), d),
+                regression::prcc(&xmat, &yv, used.len(), d),
+            ) {
                 (Ok(s), Ok(sr), Ok(pr)) => {
                     for (i, p) in names.iter().enumerate() {
-                        res.regression.push(plain(o, p, "SRC", s.coefficients[i], used.len(), "src"));
-                        res.regression.push(plain(o, p, "SRRC", sr.coefficients[i], used.len(), "srrc"));
-                        res.regression.push(plain(o, p, "PRCC", pr[i], used.len(), "prcc"));
+                        res.regression.push(plain(
+                            o,
+                            p,
+                            "SRC",
+                            s.coefficients[i],
+                            used.len(),
+                            "src",
+                        ));
+                        res.regression.push(plain(
+                            o,
+                            p,
+                            "SRRC",
+                            sr.coefficients[i],
+                            used.len(),
+                            "srrc",
+                        ));
+                        res.regression
+                            .push(plain(o, p, "PRCC", pr[i], used.len(), "prcc"));
                     }
-                    res.regression.push(plain(o, "", "R2", s.r2, used.len(), "src"));
-                    res.regression.push(plain(o, "", "R2", sr.r2, used.len(), "srrc"));
+                    res.regression
+                        .push(plain(o, "", "R2", s.r2, used.len(), "src"));
+                    res.regression
+                        .push(plain(o, "", "R2", sr.r2, used.len(), "srrc"));
                 }
-                _ => res.warnings.push(format!("output {o}: regression not computed (degenerate inputs)")),
+                _ => res.warnings.push(format!(
+                    "output {o}: regression not computed (degenerate inputs)"
+                )),
             }
         }
     }
@@ -342,19 +458,47 @@ pub fn analyze(study: &Study, model: &dyn Model, ev: &Evaluated, local: Option<&
                     });
                     if let Some(g) = germ(&study.inputs[i].dist) {
                         if let Ok(b) = dgsm::total_index_bound(r.nu[i], &g, var) {
-                            res.dgsm.push(plain(name, p, "ST_upper_bound", b, r.n_used, "sobol-kucherenko-2009"));
+                            res.dgsm.push(plain(
+                                name,
+                                p,
+                                "ST_upper_bound",
+                                b,
+                                r.n_used,
+                                "sobol-kucherenko-2009",
+                            ));
                         }
                     }
                 }
             }
             // Active subspace on inputs scaled by their standard deviations.
-            let sds: Vec<f64> = study.inputs.iter().map(|i| i.dist.variance().sqrt()).collect();
-            let scaled: Vec<f64> = grads[o].chunks(d).flat_map(|g| g.iter().zip(&sds).map(|(a, s)| a * s).collect::<Vec<_>>()).collect();
+            let sds: Vec<f64> = study
+                .inputs
+                .iter()
+                .map(|i| i.dist.variance().sqrt())
+                .collect();
+            let scaled: Vec<f64> = grads[o]
+                .chunks(d)
+                .flat_map(|g| g.iter().zip(&sds).map(|(a, s)| a * s).collect::<Vec<_>>())
+                .collect();
             if let Ok(a) = active::active_subspace(&scaled, &gvalid, used.len(), d) {
                 for (k, ev_k) in a.eigenvalues.iter().enumerate() {
-                    res.active.push(plain(name, "", &format!("eigenvalue_{}", k + 1), *ev_k, a.n_used, "constantine-2015"));
+                    res.active.push(plain(
+                        name,
+                        "",
+                        &format!("eigenvalue_{}", k + 1),
+                        *ev_k,
+                        a.n_used,
+                        "constantine-2015",
+                    ));
                     for (i, p) in names.iter().enumerate() {
-                        res.active.push(plain(name, p, &format!("eigenvector_{}", k + 1), a.eigenvectors[k][i], a.n_used, "constantine-2015"));
+                        res.active.push(plain(
+                            name,
+                            p,
+                            &format!("eigenvector_{}", k + 1),
+                            a.eigenvectors[k][i],
+                            a.n_used,
+                            "constantine-2015",
+                        ));
                     }
                 }
             }
@@ -367,16 +511,48 @@ pub fn analyze(study: &Study, model: &dyn Model, ev: &Evaluated, local: Option<&
         if let Some(germs) = germs {
             for (o, name) in outs.iter().enumerate() {
                 let yv: Vec<f64> = used.iter().map(|&i| ev.outputs[o][i]).collect();
-                match pce::fit_pce(&xmat, &yv, used.len(), &germs, &pce::PceOptions { degree: spec.degree, q_norm: spec.q_norm }) {
+                match pce::fit_pce(
+                    &xmat,
+                    &yv,
+                    used.len(),
+                    &germs,
+                    &pce::PceOptions {
+                        degree: spec.degree,
+                        q_norm: spec.q_norm,
+                    },
+                ) {
                     Ok(p) => {
                         let s = p.sobol();
                         for (i, pn) in names.iter().enumerate() {
-                            res.pce.push(plain(name, pn, "S1", s.s1[i], p.n_train, "pce-sudret-2008"));
-                            res.pce.push(plain(name, pn, "ST", s.st[i], p.n_train, "pce-sudret-2008"));
+                            res.pce.push(plain(
+                                name,
+                                pn,
+                                "S1",
+                                s.s1[i],
+                                p.n_train,
+                                "pce-sudret-2008",
+                            ));
+                            res.pce.push(plain(
+                                name,
+                                pn,
+                                "ST",
+                                s.st[i],
+                                p.n_train,
+                                "pce-sudret-2008",
+                            ));
                         }
-                        res.pce.push(plain(name, "", "loo_error", p.loo_error, p.n_train, "blatman-sudret-2010"));
+                        res.pce.push(plain(
+                            name,
+                            "",
+                            "loo_error",
+                            p.loo_error,
+                            p.n_train,
+                            "blatman-sudret-2010",
+                        ));
                     }
-                    Err(e) => res.warnings.push(format!("output {name}: PCE not fitted: {e}")),
+                    Err(e) => res
+                        .warnings
+                        .push(format!("output {name}: PCE not fitted: {e}")),
                 }
             }
         }
@@ -387,7 +563,16 @@ pub fn analyze(study: &Study, model: &dyn Model, ev: &Evaluated, local: Option<&
     let local = match local {
         Some(l) => Some(l),
         None => {
-            computed = local_analysis(model, &study.base.values, &study.base.uncertainty, &LocalOptions { eq17_outputs: vec![], ..LocalOptions::default() }).ok();
+            computed = local_analysis(
+                model,
+                &study.base.values,
+                &study.base.uncertainty,
+                &LocalOptions {
+                    eq17_outputs: vec![],
+                    ..LocalOptions::default()
+                },
+            )
+            .ok();
             computed.as_ref()
         }
     };
@@ -395,18 +580,46 @@ pub fn analyze(study: &Study, model: &dyn Model, ev: &Evaluated, local: Option<&
         let name = outs[o];
         let mut measures: Vec<(String, Vec<f64>)> = Vec::new();
         if let Some(l) = local {
-            let der: Vec<f64> = study.inputs.iter().map(|i| l.row(i.param, ko).derivative()).collect();
-            let el: Vec<f64> = study.inputs.iter().map(|i| l.row(i.param, ko).elasticity.unwrap_or(0.0)).collect();
-            let contrib: Vec<f64> = study.inputs.iter().zip(&der).map(|(i, g)| (g * i.dist.variance().sqrt()).abs()).collect();
+            let der: Vec<f64> = study
+                .inputs
+                .iter()
+                .map(|i| l.row(i.param, ko).derivative())
+                .collect();
+            let el: Vec<f64> = study
+                .inputs
+                .iter()
+                .map(|i| l.row(i.param, ko).elasticity.unwrap_or(0.0))
+                .collect();
+            let contrib: Vec<f64> = study
+                .inputs
+                .iter()
+                .zip(&der)
+                .map(|(i, g)| (g * i.dist.variance().sqrt()).abs())
+                .collect();
             let total: f64 = contrib.iter().map(|c| c * c).sum();
-            let fosm: Vec<f64> = contrib.iter().map(|c| if total > 0.0 { c * c / total } else { 0.0 }).collect();
+            let fosm: Vec<f64> = contrib
+                .iter()
+                .map(|c| if total > 0.0 { c * c / total } else { 0.0 })
+                .collect();
             measures.push(("local_derivative".into(), der));
             measures.push(("elasticity".into(), el));
             measures.push(("uncertainty_contribution".into(), contrib));
             measures.push(("fosm_share".into(), fosm));
         }
         let pick = |rows: &[Tidy], index: &str, method: &str| -> Option<Vec<f64>> {
-            let v: Vec<f64> = names.iter().filter_map(|p| rows.iter().find(|t| t.output == name && t.parameter == *p && t.index == index && t.method == method).map(|t| t.estimate)).collect();
+            let v: Vec<f64> = names
+                .iter()
+                .filter_map(|p| {
+                    rows.iter()
+                        .find(|t| {
+                            t.output == name
+                                && t.parameter == *p
+                                && t.index == index
+                                && t.method == method
+                        })
+                        .map(|t| t.estimate)
+                })
+                .collect();
             (v.len() == d).then_some(v)
         };
         if let Some(v) = pick(&res.sobol, "S1", "saltelli-2010") {
@@ -427,10 +640,19 @@ pub fn analyze(study: &Study, model: &dyn Model, ev: &Evaluated, local: Option<&
         for (m, vals) in &measures {
             let order = rank::rank_by_abs_desc(vals);
             for (r, &i) in order.iter().enumerate() {
-                res.rankings.push(Ranking { output: name.into(), parameter: names[i].into(), measure: m.clone(), value: vals[i], rank: r as u32 + 1 });
+                res.rankings.push(Ranking {
+                    output: name.into(),
+                    parameter: names[i].into(),
+                    measure: m.clone(),
+                    value: vals[i],
+                    rank: r as u32 + 1,
+                });
             }
         }
-        let reference = measures.iter().position(|(m, _)| m == "ST").or_else(|| measures.iter().position(|(m, _)| m == "mu_star"));
+        let reference = measures
+            .iter()
+            .position(|(m, _)| m == "ST")
+            .or_else(|| measures.iter().position(|(m, _)| m == "mu_star"));
         if let Some(r) = reference {
             let (rname, rvals) = measures[r].clone();
             let ra: Vec<f64> = rvals.iter().map(|v| v.abs()).collect();
@@ -439,8 +661,21 @@ pub fn analyze(study: &Study, model: &dyn Model, ev: &Evaluated, local: Option<&
                     continue;
                 }
                 let a: Vec<f64> = vals.iter().map(|v| v.abs()).collect();
-                let (Ok(sp), Ok(kt), Ok(top)) = (rank::spearman(&a, &ra), rank::kendall_tau_b(&a, &ra), rank::top_k_overlap(&a, &ra, 3.min(d))) else { continue };
-                res.agreement.push(Agreement { output: name.into(), measure_a: m.clone(), measure_b: rname.clone(), spearman: sp, kendall: kt, top3_overlap: top });
+                let (Ok(sp), Ok(kt), Ok(top)) = (
+                    rank::spearman(&a, &ra),
+                    rank::kendall_tau_b(&a, &ra),
+                    rank::top_k_overlap(&a, &ra, 3.min(d)),
+                ) else {
+                    continue;
+                };
+                res.agreement.push(Agreement {
+                    output: name.into(),
+                    measure_a: m.clone(),
+                    measure_b: rname.clone(),
+                    spearman: sp,
+                    kendall: kt,
+                    top3_overlap: top,
+                });
             }
         }
     }

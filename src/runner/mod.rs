@@ -47,7 +47,13 @@ impl ChunkResult {
 }
 
 /// Evaluate rows `rows` of the design.
-pub fn evaluate_chunk(study: &Study, model: &dyn Model, design: &dyn Design, index: u64, rows: Range<u64>) -> ChunkResult {
+pub fn evaluate_chunk(
+    study: &Study,
+    model: &dyn Model,
+    design: &dyn Design,
+    index: u64,
+    rows: Range<u64>,
+) -> ChunkResult {
     let np = study.registry.len();
     let all_out = model.outputs().len();
     let len = (rows.end - rows.start) as usize;
@@ -70,7 +76,11 @@ pub fn evaluate_chunk(study: &Study, model: &dyn Model, design: &dyn Design, ind
         let outcome = study
             .point(&u, &mut x)
             .map_err(|e| (STATUS_DERIVED, e))
-            .and_then(|_| model.evaluate(&x, &mut y).map_err(|e| (e.status(), e.to_string())));
+            .and_then(|_| {
+                model
+                    .evaluate(&x, &mut y)
+                    .map_err(|e| (e.status(), e.to_string()))
+            });
         for (col, v) in res.params.iter_mut().zip(&x) {
             col.push(*v);
         }
@@ -83,7 +93,8 @@ pub fn evaluate_chunk(study: &Study, model: &dyn Model, design: &dyn Design, ind
                 res.reason.push(None);
                 for &t in &study.run.trajectory_times {
                     if let Some(Ok(())) = model.evaluate_at(&x, t, &mut y) {
-                        res.trajectory.push((i, t, study.outputs.iter().map(|&k| y[k]).collect()));
+                        res.trajectory
+                            .push((i, t, study.outputs.iter().map(|&k| y[k]).collect()));
                     }
                 }
             }
@@ -137,7 +148,13 @@ impl Plan {
             None => 0..n_chunks,
             Some((k, n)) => (k * n_chunks / n)..((k + 1) * n_chunks / n),
         };
-        Plan { total_rows, chunk, n_chunks, shard, chunks }
+        Plan {
+            total_rows,
+            chunk,
+            n_chunks,
+            shard,
+            chunks,
+        }
     }
 
     pub fn rows_of(&self, c: u64) -> Range<u64> {
@@ -145,7 +162,10 @@ impl Plan {
     }
 
     pub fn rows(&self) -> u64 {
-        self.chunks.clone().map(|c| self.rows_of(c).end - self.rows_of(c).start).sum()
+        self.chunks
+            .clone()
+            .map(|c| self.rows_of(c).end - self.rows_of(c).start)
+            .sum()
     }
 }
 
@@ -162,11 +182,23 @@ pub struct Summary {
 /// Evaluate every chunk of `plan` not yet committed in `store`, in parallel on the current
 /// rayon pool. Failed samples are rows with a status, never an error; an error here is an
 /// I/O failure of the store.
-pub fn run(study: &Study, model: &dyn Model, design: &dyn Design, plan: &Plan, store: &dyn ChunkStore, observer: &dyn Observer) -> std::io::Result<Summary> {
+pub fn run(
+    study: &Study,
+    model: &dyn Model,
+    design: &dyn Design,
+    plan: &Plan,
+    store: &dyn ChunkStore,
+    observer: &dyn Observer,
+) -> std::io::Result<Summary> {
     let started = Instant::now();
     let done = store.committed()?;
     let todo: Vec<u64> = plan.chunks.clone().filter(|c| !done.contains(c)).collect();
-    let resumed: u64 = plan.chunks.clone().filter(|c| done.contains(c)).map(|c| plan.rows_of(c).end - plan.rows_of(c).start).sum();
+    let resumed: u64 = plan
+        .chunks
+        .clone()
+        .filter(|c| done.contains(c))
+        .map(|c| plan.rows_of(c).end - plan.rows_of(c).start)
+        .sum();
     observer.start(plan.rows(), resumed);
     let failed = AtomicU64::new(0);
     let evaluated = AtomicU64::new(0);
@@ -196,13 +228,18 @@ pub fn thread_count(requested: Option<usize>) -> usize {
         return n.max(1);
     }
     for var in ["SLURM_CPUS_PER_TASK", "SLURM_CPUS_ON_NODE"] {
-        if let Some(n) = std::env::var(var).ok().and_then(|v| v.trim().parse::<usize>().ok()) {
+        if let Some(n) = std::env::var(var)
+            .ok()
+            .and_then(|v| v.trim().parse::<usize>().ok())
+        {
             if n > 0 {
                 return n;
             }
         }
     }
-    std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
+    std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
 }
 
 #[cfg(test)]
@@ -211,14 +248,21 @@ mod tests {
 
     #[test]
     fn shards_partition_the_chunks() {
-        for (rows, chunk, n) in [(1000u64, 64u64, 3u64), (10, 4, 4), (5, 100, 2), (4096, 4096, 7)] {
+        for (rows, chunk, n) in [
+            (1000u64, 64u64, 3u64),
+            (10, 4, 4),
+            (5, 100, 2),
+            (4096, 4096, 7),
+        ] {
             let full = Plan::new(rows, chunk, None);
             let mut covered = Vec::new();
             for k in 0..n {
                 covered.extend(Plan::new(rows, chunk, Some((k, n))).chunks);
             }
             assert_eq!(covered, full.chunks.collect::<Vec<_>>());
-            let total: u64 = (0..n).map(|k| Plan::new(rows, chunk, Some((k, n))).rows()).sum();
+            let total: u64 = (0..n)
+                .map(|k| Plan::new(rows, chunk, Some((k, n))).rows())
+                .sum();
             assert_eq!(total, rows);
         }
     }

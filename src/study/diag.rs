@@ -80,7 +80,13 @@ impl<'s> Source<'s> {
         (line, before[line_start..].chars().count() + 1)
     }
 
-    pub fn error(&mut self, span: Range<usize>, key: &str, message: impl Into<String>, help: impl Into<String>) {
+    pub fn error(
+        &mut self,
+        span: Range<usize>,
+        key: &str,
+        message: impl Into<String>,
+        help: impl Into<String>,
+    ) {
         let (line, column) = self.line_col(span.start);
         self.diags.push(Diagnostic {
             file: self.file.clone(),
@@ -99,7 +105,12 @@ impl<'s> Source<'s> {
         for e in errors {
             let span = e.span().unwrap_or(0..0);
             let msg = e.message().trim().to_string();
-            self.error(span, "", format!("TOML syntax error: {msg}"), "fix the TOML syntax at this position");
+            self.error(
+                span,
+                "",
+                format!("TOML syntax error: {msg}"),
+                "fix the TOML syntax at this position",
+            );
         }
         (!had_errors).then_some(table)
     }
@@ -211,7 +222,12 @@ impl<'a, 's> Table<'a, 's> {
         match v.get_ref() {
             DeValue::String(s) => Some((s.to_string(), v.span())),
             other => {
-                src.error(v.span(), &self.key_path(key), format!("expected a string, found {}", kind(other)), "quote the value");
+                src.error(
+                    v.span(),
+                    &self.key_path(key),
+                    format!("expected a string, found {}", kind(other)),
+                    "quote the value",
+                );
                 None
             }
         }
@@ -223,11 +239,21 @@ impl<'a, 's> Table<'a, 's> {
         match number(v.get_ref()) {
             Some(x) if x.is_finite() => Some((x, v.span())),
             Some(x) => {
-                src.error(v.span(), &self.key_path(key), format!("expected a finite number, found {x}"), "give a finite number");
+                src.error(
+                    v.span(),
+                    &self.key_path(key),
+                    format!("expected a finite number, found {x}"),
+                    "give a finite number",
+                );
                 None
             }
             None => {
-                src.error(v.span(), &self.key_path(key), format!("expected a number, found {}", kind(v.get_ref())), "give a number such as 0.5");
+                src.error(
+                    v.span(),
+                    &self.key_path(key),
+                    format!("expected a number, found {}", kind(v.get_ref())),
+                    "give a number such as 0.5",
+                );
                 None
             }
         }
@@ -239,11 +265,21 @@ impl<'a, 's> Table<'a, 's> {
         match (v.get_ref(), number(v.get_ref())) {
             (DeValue::Integer(_), Some(x)) if x >= 0.0 => Some((x as u64, v.span())),
             (_, Some(x)) => {
-                src.error(v.span(), &self.key_path(key), format!("expected a non-negative integer, found {x}"), "give a whole number such as 1024");
+                src.error(
+                    v.span(),
+                    &self.key_path(key),
+                    format!("expected a non-negative integer, found {x}"),
+                    "give a whole number such as 1024",
+                );
                 None
             }
             (other, None) => {
-                src.error(v.span(), &self.key_path(key), format!("expected a non-negative integer, found {}", kind(other)), "give a whole number such as 1024");
+                src.error(
+                    v.span(),
+                    &self.key_path(key),
+                    format!("expected a non-negative integer, found {}", kind(other)),
+                    "give a whole number such as 1024",
+                );
                 None
             }
         }
@@ -254,7 +290,12 @@ impl<'a, 's> Table<'a, 's> {
         match v.get_ref() {
             DeValue::Boolean(b) => Some((*b, v.span())),
             other => {
-                src.error(v.span(), &self.key_path(key), format!("expected true or false, found {}", kind(other)), "write true or false (unquoted)");
+                src.error(
+                    v.span(),
+                    &self.key_path(key),
+                    format!("expected true or false, found {}", kind(other)),
+                    "write true or false (unquoted)",
+                );
                 None
             }
         }
@@ -266,33 +307,59 @@ impl<'a, 's> Table<'a, 's> {
         match v.get_ref() {
             DeValue::Table(t) => Some(Table::new(&self.key_path(key), v.span(), t)),
             other => {
-                src.error(v.span(), &self.key_path(key), format!("expected a table, found {}", kind(other)), format!("write a [{}] section or an inline table {{ ... }}", self.key_path(key)));
+                src.error(
+                    v.span(),
+                    &self.key_path(key),
+                    format!("expected a table, found {}", kind(other)),
+                    format!(
+                        "write a [{}] section or an inline table {{ ... }}",
+                        self.key_path(key)
+                    ),
+                );
                 None
             }
         }
     }
 
     /// An array of values.
-    pub fn array(&mut self, src: &mut Source<'_>, key: &str) -> Option<(&'a [Spanned<DeValue<'s>>], Range<usize>)> {
+    pub fn array(
+        &mut self,
+        src: &mut Source<'_>,
+        key: &str,
+    ) -> Option<(&'a [Spanned<DeValue<'s>>], Range<usize>)> {
         let v = self.raw(key)?;
         match v.get_ref() {
             DeValue::Array(a) => Some((&a[..], v.span())),
             other => {
-                src.error(v.span(), &self.key_path(key), format!("expected an array, found {}", kind(other)), "write a list such as [\"a\", \"b\"]");
+                src.error(
+                    v.span(),
+                    &self.key_path(key),
+                    format!("expected an array, found {}", kind(other)),
+                    "write a list such as [\"a\", \"b\"]",
+                );
                 None
             }
         }
     }
 
     /// An array of strings.
-    pub fn strings(&mut self, src: &mut Source<'_>, key: &str) -> Option<Vec<(String, Range<usize>)>> {
+    pub fn strings(
+        &mut self,
+        src: &mut Source<'_>,
+        key: &str,
+    ) -> Option<Vec<(String, Range<usize>)>> {
         let (arr, _) = self.array(src, key)?;
         let path = self.key_path(key);
         let mut out = Vec::new();
         for v in arr {
             match v.get_ref() {
                 DeValue::String(s) => out.push((s.to_string(), v.span())),
-                other => src.error(v.span(), &path, format!("expected a string, found {}", kind(other)), "quote each entry"),
+                other => src.error(
+                    v.span(),
+                    &path,
+                    format!("expected a string, found {}", kind(other)),
+                    "quote each entry",
+                ),
             }
         }
         Some(out)
@@ -306,7 +373,12 @@ impl<'a, 's> Table<'a, 's> {
         for v in arr {
             match number(v.get_ref()) {
                 Some(x) if x.is_finite() => out.push((x, v.span())),
-                _ => src.error(v.span(), &path, format!("expected a finite number, found {}", kind(v.get_ref())), "give numbers only"),
+                _ => src.error(
+                    v.span(),
+                    &path,
+                    format!("expected a finite number, found {}", kind(v.get_ref())),
+                    "give numbers only",
+                ),
             }
         }
         Some(out)
@@ -323,7 +395,12 @@ impl<'a, 's> Table<'a, 's> {
             let _ = v;
             let hint = known
                 .iter()
-                .map(|c| (*c, crate::params::edit_distance(&name.to_lowercase(), &c.to_lowercase())))
+                .map(|c| {
+                    (
+                        *c,
+                        crate::params::edit_distance(&name.to_lowercase(), &c.to_lowercase()),
+                    )
+                })
                 .filter(|(_, d)| *d <= 2)
                 .min_by_key(|(_, d)| *d)
                 .map(|(c, _)| format!("did you mean `{c}`? "))
@@ -333,7 +410,12 @@ impl<'a, 's> Table<'a, 's> {
             } else {
                 format!("accepted keys here: {}", known.join(", "))
             };
-            src.error(k.span(), &join(&self.path, &name), format!("unknown key `{name}`"), format!("{hint}{accepted}"));
+            src.error(
+                k.span(),
+                &join(&self.path, &name),
+                format!("unknown key `{name}`"),
+                format!("{hint}{accepted}"),
+            );
         }
     }
 }

@@ -34,7 +34,8 @@ fn realify(expr: &str) -> String {
     let mut i = 0;
     while i < chars.len() {
         let c = chars[i];
-        let prev_ident = i > 0 && (chars[i - 1].is_alphanumeric() || chars[i - 1] == '_' || chars[i - 1] == '.');
+        let prev_ident =
+            i > 0 && (chars[i - 1].is_alphanumeric() || chars[i - 1] == '_' || chars[i - 1] == '.');
         if c.is_ascii_digit() && !prev_ident {
             let start = i;
             while i < chars.len() && chars[i].is_ascii_digit() {
@@ -62,10 +63,12 @@ impl Derived {
             ctx.set_value(registry.specs[d].key.to_string(), Value::Float(x[d]))
                 .map_err(|e| e.to_string())?;
         }
-        let v = self
-            .node
-            .eval_number_with_context(&ctx)
-            .map_err(|e| format!("derived `{}` = \"{}\": {e}", registry.specs[self.param].key, self.expr))?;
+        let v = self.node.eval_number_with_context(&ctx).map_err(|e| {
+            format!(
+                "derived `{}` = \"{}\": {e}",
+                registry.specs[self.param].key, self.expr
+            )
+        })?;
         if v.is_finite() {
             Ok(v)
         } else {
@@ -82,7 +85,10 @@ pub type ExprError = (Range<usize>, String, String, String);
 
 /// Compile `(param, expression, span)` entries and order them so that every derived
 /// parameter is evaluated after the derived parameters it reads. Cycles are errors.
-pub fn compile_all(registry: Registry, raw: &[(usize, String, Range<usize>)]) -> Result<Vec<Derived>, Vec<ExprError>> {
+pub fn compile_all(
+    registry: Registry,
+    raw: &[(usize, String, Range<usize>)],
+) -> Result<Vec<Derived>, Vec<ExprError>> {
     let mut errors = Vec::new();
     let mut compiled = Vec::new();
     for (param, e, span) in raw {
@@ -99,7 +105,12 @@ pub fn compile_all(registry: Registry, raw: &[(usize, String, Range<usize>)]) ->
         for id in node.iter_read_variable_identifiers() {
             match registry.index(id) {
                 Some(i) if i == *param => {
-                    errors.push((span.clone(), key.clone(), format!("`{id}` is defined in terms of itself"), "derive it from other parameters".into()));
+                    errors.push((
+                        span.clone(),
+                        key.clone(),
+                        format!("`{id}` is defined in terms of itself"),
+                        "derive it from other parameters".into(),
+                    ));
                     ok = false;
                 }
                 Some(i) => {
@@ -108,14 +119,30 @@ pub fn compile_all(registry: Registry, raw: &[(usize, String, Range<usize>)]) ->
                     }
                 }
                 None => {
-                    let hint = registry.suggest(id).map(|s| format!("did you mean `{s}`? ")).unwrap_or_default();
-                    errors.push((span.clone(), key.clone(), format!("unknown parameter `{id}` in expression \"{e}\""), format!("{hint}use parameter keys such as w_w, m, theta_en")));
+                    let hint = registry
+                        .suggest(id)
+                        .map(|s| format!("did you mean `{s}`? "))
+                        .unwrap_or_default();
+                    errors.push((
+                        span.clone(),
+                        key.clone(),
+                        format!("unknown parameter `{id}` in expression \"{e}\""),
+                        format!("{hint}use parameter keys such as w_w, m, theta_en"),
+                    ));
                     ok = false;
                 }
             }
         }
         if ok {
-            compiled.push((Derived { param: *param, expr: e.clone(), deps, node }, span.clone()));
+            compiled.push((
+                Derived {
+                    param: *param,
+                    expr: e.clone(),
+                    deps,
+                    node,
+                },
+                span.clone(),
+            ));
         }
     }
     // Topological order among derived parameters.
@@ -123,18 +150,31 @@ pub fn compile_all(registry: Registry, raw: &[(usize, String, Range<usize>)]) ->
     let mut pending = compiled;
     while !pending.is_empty() {
         let derived_params: Vec<usize> = pending.iter().map(|(d, _)| d.param).collect();
-        let ready = pending.iter().position(|(d, _)| d.deps.iter().all(|p| !derived_params.contains(p) || ordered.iter().any(|o| o.param == *p)));
+        let ready = pending.iter().position(|(d, _)| {
+            d.deps
+                .iter()
+                .all(|p| !derived_params.contains(p) || ordered.iter().any(|o| o.param == *p))
+        });
         match ready {
             Some(i) => ordered.push(pending.remove(i).0),
             None => {
                 for (d, span) in &pending {
-                    errors.push((span.clone(), format!("derived.{}", registry.specs[d.param].key), "derived parameters depend on each other in a cycle".into(), "break the cycle: derive each from sampled or base parameters".into()));
+                    errors.push((
+                        span.clone(),
+                        format!("derived.{}", registry.specs[d.param].key),
+                        "derived parameters depend on each other in a cycle".into(),
+                        "break the cycle: derive each from sampled or base parameters".into(),
+                    ));
                 }
                 break;
             }
         }
     }
-    if errors.is_empty() { Ok(ordered) } else { Err(errors) }
+    if errors.is_empty() {
+        Ok(ordered)
+    } else {
+        Err(errors)
+    }
 }
 
 #[cfg(test)]
@@ -153,7 +193,11 @@ mod tests {
 
     #[test]
     fn wider_wheels_are_heavier() {
-        let d = compile_all(REGISTRY, &[(idx::M, "2.0 + 4 * 0.06925 * w_w / 0.00762".into(), 0..1)]).unwrap();
+        let d = compile_all(
+            REGISTRY,
+            &[(idx::M, "2.0 + 4 * 0.06925 * w_w / 0.00762".into(), 0..1)],
+        )
+        .unwrap();
         let m = d[0].eval(REGISTRY, &REFERENCE).unwrap();
         assert!((m - 2.277).abs() < 1e-12);
         assert_eq!(d[0].deps, vec![idx::W_W]);
@@ -161,7 +205,14 @@ mod tests {
 
     #[test]
     fn cycles_and_unknowns_are_errors() {
-        let e = compile_all(REGISTRY, &[(idx::M, "h_g * 2".into(), 0..1), (idx::H_G, "m / 2".into(), 2..3)]).unwrap_err();
+        let e = compile_all(
+            REGISTRY,
+            &[
+                (idx::M, "h_g * 2".into(), 0..1),
+                (idx::H_G, "m / 2".into(), 2..3),
+            ],
+        )
+        .unwrap_err();
         assert_eq!(e.len(), 2);
         assert!(e[0].2.contains("cycle"));
         let e = compile_all(REGISTRY, &[(idx::M, "ww * 2".into(), 0..1)]).unwrap_err();

@@ -52,12 +52,26 @@ pub struct Input {
 /// The design of a study.
 #[derive(Debug, Clone, PartialEq)]
 pub enum DesignSpec {
-    MonteCarlo { n: u64 },
-    LatinHypercube { n: u64 },
-    Sobol { n: u64 },
-    Saltelli { n: u64, second_order: bool },
-    Grid { points: Vec<u64> },
-    Morris { trajectories: u32, levels: u32 },
+    MonteCarlo {
+        n: u64,
+    },
+    LatinHypercube {
+        n: u64,
+    },
+    Sobol {
+        n: u64,
+    },
+    Saltelli {
+        n: u64,
+        second_order: bool,
+    },
+    Grid {
+        points: Vec<u64>,
+    },
+    Morris {
+        trajectories: u32,
+        levels: u32,
+    },
     /// No sampled rows: only the local analysis at the base point.
     Local,
 }
@@ -79,8 +93,12 @@ impl DesignSpec {
     pub fn build(&self, d: usize, seed: u64) -> Result<Box<dyn Design>, String> {
         let e = |e: designs::DesignError| e.to_string();
         Ok(match self {
-            DesignSpec::MonteCarlo { n } => Box::new(designs::MonteCarlo::new(*n, d, seed).map_err(e)?),
-            DesignSpec::LatinHypercube { n } => Box::new(designs::LatinHypercube::new(*n, d, seed).map_err(e)?),
+            DesignSpec::MonteCarlo { n } => {
+                Box::new(designs::MonteCarlo::new(*n, d, seed).map_err(e)?)
+            }
+            DesignSpec::LatinHypercube { n } => {
+                Box::new(designs::LatinHypercube::new(*n, d, seed).map_err(e)?)
+            }
             DesignSpec::Sobol { n } => Box::new(designs::SobolPoints::new(*n, d, seed).map_err(e)?),
             DesignSpec::Saltelli { n, second_order } => {
                 Box::new(designs::SaltelliDesign::new(*n, d, *second_order, seed).map_err(e)?)
@@ -90,9 +108,10 @@ impl DesignSpec {
                 [a, b] => Box::new(designs::Grid2::new(*a, *b).map_err(e)?),
                 _ => return Err("a grid has one or two dimensions".into()),
             },
-            DesignSpec::Morris { trajectories, levels } => {
-                Box::new(designs::MorrisDesign::new(*trajectories, d, *levels, seed).map_err(e)?)
-            }
+            DesignSpec::Morris {
+                trajectories,
+                levels,
+            } => Box::new(designs::MorrisDesign::new(*trajectories, d, *levels, seed).map_err(e)?),
             DesignSpec::Local => Box::new(designs::MonteCarlo::new(1, d.max(1), seed).map_err(e)?),
         })
     }
@@ -193,7 +212,9 @@ pub enum StudyError {
     Invalid(Diagnostics),
 }
 
-const TOP_KEYS: &[&str] = &["study", "model", "base", "vary", "derived", "outputs", "design", "analysis", "run"];
+const TOP_KEYS: &[&str] = &[
+    "study", "model", "base", "vary", "derived", "outputs", "design", "analysis", "run",
+];
 
 /// Load and validate a study file.
 pub fn load(path: &Path) -> Result<Study, StudyError> {
@@ -204,13 +225,30 @@ pub fn load(path: &Path) -> Result<Study, StudyError> {
     parse(path, &text).map_err(|d| StudyError::Invalid(Diagnostics(d)))
 }
 
-fn choice(src: &mut Source<'_>, t: &mut Table<'_, '_>, key: &str, allowed: &[&str]) -> Option<(String, Range<usize>)> {
+fn choice(
+    src: &mut Source<'_>,
+    t: &mut Table<'_, '_>,
+    key: &str,
+    allowed: &[&str],
+) -> Option<(String, Range<usize>)> {
     let (v, span) = t.string(src, key)?;
     if allowed.contains(&v.as_str()) {
         Some((v, span))
     } else {
         let path = t.key_path(key);
-        src.error(span.clone(), &path, format!("`{v}` is not a valid choice"), format!("use one of: {}", allowed.iter().map(|a| format!("\"{a}\"")).collect::<Vec<_>>().join(", ")));
+        src.error(
+            span.clone(),
+            &path,
+            format!("`{v}` is not a valid choice"),
+            format!(
+                "use one of: {}",
+                allowed
+                    .iter()
+                    .map(|a| format!("\"{a}\""))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        );
         None
     }
 }
@@ -228,7 +266,10 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
     hasher.update(text.as_bytes());
 
     // [study]
-    let mut name = path.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+    let mut name = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_default();
     let mut description = String::new();
     let mut seed = 0u64;
     let mut output = PathBuf::from("runs").join(&name);
@@ -238,10 +279,18 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
                 output = PathBuf::from("runs").join(&n);
                 name = n;
             }
-            description = t.string(&mut src, "description").map(|v| v.0).unwrap_or_default();
+            description = t
+                .string(&mut src, "description")
+                .map(|v| v.0)
+                .unwrap_or_default();
             match t.unsigned(&mut src, "seed") {
                 Some((s, _)) => seed = s,
-                None if t.table.get("seed").is_none() => src.error(t.span.clone(), "study.seed", "missing `seed`", "add `seed = 1` (any non-negative integer): results are reproducible from it"),
+                None if t.table.get("seed").is_none() => src.error(
+                    t.span.clone(),
+                    "study.seed",
+                    "missing `seed`",
+                    "add `seed = 1` (any non-negative integer): results are reproducible from it",
+                ),
                 None => {}
             }
             if let Some((o, _)) = t.string(&mut src, "output") {
@@ -249,7 +298,12 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
             }
             t.finish(&mut src, &["name", "description", "seed", "output"]);
         }
-        None => src.error(0..0, "study", "missing [study] section", "add [study] with name and seed"),
+        None => src.error(
+            0..0,
+            "study",
+            "missing [study] section",
+            "add [study] with name and seed",
+        ),
     }
 
     // [model]
@@ -258,44 +312,105 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
         Some(mut t) => {
             let mname = choice(&mut src, &mut t, "name", MODEL_NAMES).map(|v| v.0);
             if mname.is_none() && t.table.get("name").is_none() {
-                src.error(t.span.clone(), "model.name", "missing `name`", format!("add `name = \"paper-2023\"` (models: {})", MODEL_NAMES.join(", ")));
+                src.error(
+                    t.span.clone(),
+                    "model.name",
+                    "missing `name`",
+                    format!(
+                        "add `name = \"paper-2023\"` (models: {})",
+                        MODEL_NAMES.join(", ")
+                    ),
+                );
             }
-            let paper_keys = ["preset", "projection", "shear_displacement", "grouser_cohesion", "grouser_count", "wheels", "weights", "time", "nodes", "grouser_angle"];
+            let paper_keys = [
+                "preset",
+                "projection",
+                "shear_displacement",
+                "grouser_cohesion",
+                "grouser_count",
+                "wheels",
+                "weights",
+                "time",
+                "nodes",
+                "grouser_angle",
+            ];
             match mname.as_deref() {
                 Some("paper-2023") | None => {
                     let mut o = PaperOptions::default();
-                    if let Some((p, _)) = choice(&mut src, &mut t, "preset", &["literal", "best-supported"]) {
-                        o = if p == "literal" { PaperOptions::literal() } else { PaperOptions::best_supported() };
+                    if let Some((p, _)) =
+                        choice(&mut src, &mut t, "preset", &["literal", "best-supported"])
+                    {
+                        o = if p == "literal" {
+                            PaperOptions::literal()
+                        } else {
+                            PaperOptions::best_supported()
+                        };
                     }
-                    if let Some((v, _)) = choice(&mut src, &mut t, "projection", &["none", "sin-theta-max"]) {
-                        o.projection = if v == "none" { Projection::None } else { Projection::SinThetaMax };
+                    if let Some((v, _)) =
+                        choice(&mut src, &mut t, "projection", &["none", "sin-theta-max"])
+                    {
+                        o.projection = if v == "none" {
+                            Projection::None
+                        } else {
+                            Projection::SinThetaMax
+                        };
                     }
-                    if let Some((v, _)) = choice(&mut src, &mut t, "shear_displacement", &["printed", "slip-factor"]) {
-                        o.shear_displacement = if v == "printed" { ShearDisplacement::Printed } else { ShearDisplacement::SlipFactor };
+                    if let Some((v, _)) = choice(
+                        &mut src,
+                        &mut t,
+                        "shear_displacement",
+                        &["printed", "slip-factor"],
+                    ) {
+                        o.shear_displacement = if v == "printed" {
+                            ShearDisplacement::Printed
+                        } else {
+                            ShearDisplacement::SlipFactor
+                        };
                     }
                     if let Some((v, _)) = t.boolean(&mut src, "grouser_cohesion") {
                         o.grouser_cohesion = v;
                     }
-                    if let Some((v, _)) = choice(&mut src, &mut t, "grouser_count", &["ceil", "fractional"]) {
-                        o.grouser_count = if v == "ceil" { GrouserCount::Ceil } else { GrouserCount::Fractional };
+                    if let Some((v, _)) =
+                        choice(&mut src, &mut t, "grouser_count", &["ceil", "fractional"])
+                    {
+                        o.grouser_count = if v == "ceil" {
+                            GrouserCount::Ceil
+                        } else {
+                            GrouserCount::Fractional
+                        };
                     }
                     if let Some((v, span)) = t.unsigned(&mut src, "wheels") {
                         if v == 0 || v > 64 {
-                            src.error(span, "model.wheels", format!("wheels must be between 1 and 64, got {v}"), "give the number of identical wheels, e.g. 4");
+                            src.error(
+                                span,
+                                "model.wheels",
+                                format!("wheels must be between 1 and 64, got {v}"),
+                                "give the number of identical wheels, e.g. 4",
+                            );
                         } else {
                             o.wheels = v as u32;
                         }
                     }
                     if let Some((v, span)) = t.number(&mut src, "time") {
                         if v <= 0.0 {
-                            src.error(span, "model.time", format!("time must be > 0 s, got {v}"), "give the propagation time T in seconds, e.g. 1.0");
+                            src.error(
+                                span,
+                                "model.time",
+                                format!("time must be > 0 s, got {v}"),
+                                "give the propagation time T in seconds, e.g. 1.0",
+                            );
                         } else {
                             o.time = v;
                         }
                     }
                     if let Some((v, span)) = t.unsigned(&mut src, "nodes") {
                         if !(2..=1000).contains(&v) {
-                            src.error(span, "model.nodes", format!("nodes must be between 2 and 1000, got {v}"), "the default 10 is within 2e-8 of a converged reference");
+                            src.error(
+                                span,
+                                "model.nodes",
+                                format!("nodes must be between 2 and 1000, got {v}"),
+                                "the default 10 is within 2e-8 of a converged reference",
+                            );
                         } else {
                             o.nodes = v as usize;
                         }
@@ -304,7 +419,11 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
                         o.grouser_angle = v;
                     }
                     if let Some(mut w) = t.table(&mut src, "weights") {
-                        for (k, slot) in [("normal", &mut o.weights.normal), ("shear", &mut o.weights.shear), ("grouser", &mut o.weights.grouser)] {
+                        for (k, slot) in [
+                            ("normal", &mut o.weights.normal),
+                            ("shear", &mut o.weights.shear),
+                            ("grouser", &mut o.weights.grouser),
+                        ] {
                             if let Some((v, _)) = w.number(&mut src, k) {
                                 *slot = v;
                             }
@@ -324,14 +443,24 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
                     };
                     for k in paper_keys {
                         if let Some(v) = t.raw(k) {
-                            src.error(v.span(), &format!("model.{k}"), format!("`{k}` is an option of paper-2023, not of {other}"), "remove it");
+                            src.error(
+                                v.span(),
+                                &format!("model.{k}"),
+                                format!("`{k}` is an option of paper-2023, not of {other}"),
+                                "remove it",
+                            );
                         }
                     }
                     t.finish(&mut src, &["name"]);
                 }
             }
         }
-        None => src.error(0..0, "model", "missing [model] section", "add [model] with name = \"paper-2023\""),
+        None => src.error(
+            0..0,
+            "model",
+            "missing [model] section",
+            "add [model] with name = \"paper-2023\"",
+        ),
     }
     let registry = model.build().registry();
 
@@ -345,7 +474,12 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
             for (f, span) in files {
                 let p = study_dir.join(&f);
                 match std::fs::read_to_string(&p) {
-                    Err(e) => src.error(span, "base.sets", format!("cannot read parameter set `{}`: {e}", p.display()), "paths are relative to the study file's directory"),
+                    Err(e) => src.error(
+                        span,
+                        "base.sets",
+                        format!("cannot read parameter set `{}`: {e}", p.display()),
+                        "paths are relative to the study file's directory",
+                    ),
                     Ok(settext) => {
                         hasher.update(settext.as_bytes());
                         match sets::parse_set(&p, &settext, registry) {
@@ -364,13 +498,34 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
             for (key, kspan) in vals.keys() {
                 vals.mark_used(&key);
                 let Some(spec) = registry.get(&key) else {
-                    let hint = registry.suggest(&key).map(|s| format!("did you mean `{s}`? ")).unwrap_or_default();
-                    src.error(kspan, &format!("base.values.{key}"), format!("unknown parameter `{key}`"), format!("{hint}parameters: {}", registry.keys().collect::<Vec<_>>().join(", ")));
+                    let hint = registry
+                        .suggest(&key)
+                        .map(|s| format!("did you mean `{s}`? "))
+                        .unwrap_or_default();
+                    src.error(
+                        kspan,
+                        &format!("base.values.{key}"),
+                        format!("unknown parameter `{key}`"),
+                        format!(
+                            "{hint}parameters: {}",
+                            registry.keys().collect::<Vec<_>>().join(", ")
+                        ),
+                    );
                     continue;
                 };
-                let Some((v, vspan)) = vals.number(&mut src, &key) else { continue };
+                let Some((v, vspan)) = vals.number(&mut src, &key) else {
+                    continue;
+                };
                 if !spec.domain.contains(v) {
-                    src.error(vspan, &format!("base.values.{key}"), format!("{} = {v} is outside its domain ({})", spec.symbol, spec.domain), format!("give a value {} (SI unit {})", spec.domain, spec.unit));
+                    src.error(
+                        vspan,
+                        &format!("base.values.{key}"),
+                        format!(
+                            "{} = {v} is outside its domain ({})",
+                            spec.symbol, spec.domain
+                        ),
+                        format!("give a value {} (SI unit {})", spec.domain, spec.unit),
+                    );
                     continue;
                 }
                 // inline values override the set files
@@ -381,14 +536,24 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
         }
         t.finish(&mut src, &["sets", "values"]);
     } else {
-        src.error(0..0, "base", "missing [base] section", "add [base] with sets = [\"../data/...\"] or values = { ... }");
+        src.error(
+            0..0,
+            "base",
+            "missing [base] section",
+            "add [base] with sets = [\"../data/...\"] or values = { ... }",
+        );
     }
     let base = match ParamSet::from_entries(registry, &entries) {
         Ok(b) => Some(b),
         Err(errs) => {
             if extra_diags.is_empty() && entries.len() + 1 >= 1 {
                 for e in errs {
-                    src.error(base_span.clone(), "base", e.to_string(), "complete the parameter sets, or add the value under [base] values");
+                    src.error(
+                        base_span.clone(),
+                        "base",
+                        e.to_string(),
+                        "complete the parameter sets, or add the value under [base] values",
+                    );
                 }
             }
             None
@@ -402,7 +567,9 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
         .table
         .get("run")
         .and_then(|r| match r.get_ref() {
-            toml::de::DeValue::Table(t) => t.get("allow_outside_domain").map(|v| matches!(v.get_ref(), toml::de::DeValue::Boolean(true))),
+            toml::de::DeValue::Table(t) => t
+                .get("allow_outside_domain")
+                .map(|v| matches!(v.get_ref(), toml::de::DeValue::Boolean(true))),
             _ => None,
         })
         .unwrap_or(false);
@@ -411,24 +578,49 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
             t.mark_used(&key);
             let kp = format!("vary.{key}");
             let Some(pi) = registry.index(&key) else {
-                let hint = registry.suggest(&key).map(|s| format!("did you mean `{s}`? ")).unwrap_or_default();
-                src.error(kspan, &kp, format!("unknown parameter `{key}`"), format!("{hint}parameters: {}", registry.keys().collect::<Vec<_>>().join(", ")));
+                let hint = registry
+                    .suggest(&key)
+                    .map(|s| format!("did you mean `{s}`? "))
+                    .unwrap_or_default();
+                src.error(
+                    kspan,
+                    &kp,
+                    format!("unknown parameter `{key}`"),
+                    format!(
+                        "{hint}parameters: {}",
+                        registry.keys().collect::<Vec<_>>().join(", ")
+                    ),
+                );
                 continue;
             };
-            let Some(mut dt) = t.table(&mut src, &key) else { continue };
+            let Some(mut dt) = t.table(&mut src, &key) else {
+                continue;
+            };
             let reference = base.as_ref().map(|b| b.values[pi]);
             if let Some(dist) = parse_distribution(&mut src, &mut dt, reference) {
                 let spec = registry.specs[pi];
                 if let Err(e) = dist.validate() {
-                    src.error(dt.span.clone(), &kp, e.to_string(), "fix the distribution's parameters");
+                    src.error(
+                        dt.span.clone(),
+                        &kp,
+                        e.to_string(),
+                        "fix the distribution's parameters",
+                    );
                 } else {
                     let (lo, hi) = dist.support();
                     let (dlo, dhi) = spec.domain.interval();
-                    let outside = lo < dlo || hi > dhi || (spec.domain.lower_open() && lo <= dlo && dlo.is_finite()) || (spec.domain.upper_open() && hi >= dhi && dhi.is_finite());
+                    let outside = lo < dlo
+                        || hi > dhi
+                        || (spec.domain.lower_open() && lo <= dlo && dlo.is_finite())
+                        || (spec.domain.upper_open() && hi >= dhi && dhi.is_finite());
                     if outside && !allow_outside {
                         src.error(dt.span.clone(), &kp, format!("the distribution's support [{lo}, {hi}] leaves the domain of {} ({})", spec.symbol, spec.domain), "narrow the bounds (use truncated-normal for an unbounded distribution), or set `allow_outside_domain = true` under [run] to record such rows as invalid");
                     }
-                    if spec.domain.is_integer() && !dist.is_discrete() && !matches!(dist, Distribution::Constant { .. }) && !allow_outside {
+                    if spec.domain.is_integer()
+                        && !dist.is_discrete()
+                        && !matches!(dist, Distribution::Constant { .. })
+                        && !allow_outside
+                    {
                         src.error(dt.span.clone(), &kp, format!("{} takes integer values, but `{}` is continuous", spec.symbol, dist.kind()), "use dist = \"discrete-uniform\", or set `allow_outside_domain = true` under [run] when the model option makes non-integer values meaningful (grouser_count = \"fractional\")");
                     }
                     match dist {
@@ -448,13 +640,28 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
             let kp = format!("derived.{key}");
             let Some(pi) = registry.index(&key) else {
                 t.mark_used(&key);
-                let hint = registry.suggest(&key).map(|s| format!("did you mean `{s}`? ")).unwrap_or_default();
-                src.error(kspan, &kp, format!("unknown parameter `{key}`"), format!("{hint}a derived parameter must be one of the model's parameters"));
+                let hint = registry
+                    .suggest(&key)
+                    .map(|s| format!("did you mean `{s}`? "))
+                    .unwrap_or_default();
+                src.error(
+                    kspan,
+                    &kp,
+                    format!("unknown parameter `{key}`"),
+                    format!("{hint}a derived parameter must be one of the model's parameters"),
+                );
                 continue;
             };
-            let Some((e, espan)) = t.string(&mut src, &key) else { continue };
+            let Some((e, espan)) = t.string(&mut src, &key) else {
+                continue;
+            };
             if inputs.iter().any(|i| i.param == pi) || constants.iter().any(|c| c.0 == pi) {
-                src.error(kspan, &kp, format!("`{key}` is both varied and derived"), format!("remove it from [vary] or from [derived]"));
+                src.error(
+                    kspan,
+                    &kp,
+                    format!("`{key}` is both varied and derived"),
+                    "remove it from [vary] or from [derived]",
+                );
                 continue;
             }
             raw.push((pi, e, espan));
@@ -478,12 +685,34 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
             for (k, span) in keep {
                 match model_outputs.iter().position(|o| o.key == k) {
                     Some(i) if !outputs.contains(&i) => outputs.push(i),
-                    Some(_) => src.error(span, "outputs.keep", format!("output `{k}` listed twice"), "list each output once"),
-                    None => src.error(span, "outputs.keep", format!("unknown output `{k}`"), format!("the model's outputs are {}", model_outputs.iter().map(|o| o.key).collect::<Vec<_>>().join(", "))),
+                    Some(_) => src.error(
+                        span,
+                        "outputs.keep",
+                        format!("output `{k}` listed twice"),
+                        "list each output once",
+                    ),
+                    None => src.error(
+                        span,
+                        "outputs.keep",
+                        format!("unknown output `{k}`"),
+                        format!(
+                            "the model's outputs are {}",
+                            model_outputs
+                                .iter()
+                                .map(|o| o.key)
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        ),
+                    ),
                 }
             }
             if outputs.is_empty() {
-                src.error(t.span.clone(), "outputs.keep", "no outputs to keep", "list at least one output, e.g. keep = [\"p\"]");
+                src.error(
+                    t.span.clone(),
+                    "outputs.keep",
+                    "no outputs to keep",
+                    "list at least one output, e.g. keep = [\"p\"]",
+                );
             }
         }
         t.finish(&mut src, &["keep"]);
@@ -578,7 +807,12 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
                     let mut o = LocalOptions::default();
                     if let Some((h, span)) = lt.number(&mut src, "h0") {
                         if h <= 0.0 {
-                            src.error(span, "analysis.local.h0", format!("h0 must be > 0, got {h}"), "the paper uses h0 = 1e-6");
+                            src.error(
+                                span,
+                                "analysis.local.h0",
+                                format!("h0 must be > 0, got {h}"),
+                                "the paper uses h0 = 1e-6",
+                            );
                         }
                         o.h0 = h;
                     }
@@ -587,27 +821,51 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
                     }
                     if let Some((i, span)) = lt.unsigned(&mut src, "discard") {
                         if i as usize >= o.iterations {
-                            src.error(span, "analysis.local.discard", "discard must be smaller than iterations", "the paper discards 10 of 1000");
+                            src.error(
+                                span,
+                                "analysis.local.discard",
+                                "discard must be smaller than iterations",
+                                "the paper discards 10 of 1000",
+                            );
                         }
                         o.discard = i as usize;
                     }
                     if let Some(outs) = lt.strings(&mut src, "eq17_outputs") {
-                        o.eq17_outputs = outs.iter().filter_map(|(k, span)| {
-                            let p = model_outputs.iter().position(|o| o.key == k);
-                            if p.is_none() {
-                                src.error(span.clone(), "analysis.local.eq17_outputs", format!("unknown output `{k}`"), "use output keys such as \"p\"");
-                            }
-                            p
-                        }).collect();
+                        o.eq17_outputs = outs
+                            .iter()
+                            .filter_map(|(k, span)| {
+                                let p = model_outputs.iter().position(|o| o.key == k);
+                                if p.is_none() {
+                                    src.error(
+                                        span.clone(),
+                                        "analysis.local.eq17_outputs",
+                                        format!("unknown output `{k}`"),
+                                        "use output keys such as \"p\"",
+                                    );
+                                }
+                                p
+                            })
+                            .collect();
                     }
                     lt.finish(&mut src, &["h0", "iterations", "discard", "eq17_outputs"]);
                     analyses.local = Some(o);
                 }
-                other => src.error(v.span(), "analysis.local", format!("expected true, false or a table, found {}", diag::kind(other)), "write local = true"),
+                other => src.error(
+                    v.span(),
+                    "analysis.local",
+                    format!(
+                        "expected true, false or a table, found {}",
+                        diag::kind(other)
+                    ),
+                    "write local = true",
+                ),
             }
         }
         if let Some(v) = t.raw("sobol") {
-            let mut spec = SobolSpec { bootstrap: 100, confidence: 0.95 };
+            let mut spec = SobolSpec {
+                bootstrap: 100,
+                confidence: 0.95,
+            };
             match v.get_ref() {
                 toml::de::DeValue::Boolean(b) => {
                     if !b {
@@ -621,58 +879,125 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
                     }
                     if let Some((c, span)) = st.number(&mut src, "confidence") {
                         if !(0.0 < c && c < 1.0) {
-                            src.error(span, "analysis.sobol.confidence", format!("confidence must be in (0, 1), got {c}"), "use 0.95");
+                            src.error(
+                                span,
+                                "analysis.sobol.confidence",
+                                format!("confidence must be in (0, 1), got {c}"),
+                                "use 0.95",
+                            );
                         }
                         spec.confidence = c;
                     }
                     st.finish(&mut src, &["bootstrap", "confidence"]);
                 }
-                other => src.error(v.span(), "analysis.sobol", format!("expected true or a table, found {}", diag::kind(other)), "write sobol = { bootstrap = 100 }"),
+                other => src.error(
+                    v.span(),
+                    "analysis.sobol",
+                    format!("expected true or a table, found {}", diag::kind(other)),
+                    "write sobol = { bootstrap = 100 }",
+                ),
             }
             if spec.bootstrap != usize::MAX {
                 if !matches!(design, DesignSpec::Saltelli { .. }) {
-                    src.error(v.span(), "analysis.sobol", format!("Sobol' indices need a saltelli design, this study's design is {}", design.kind()), "set kind = \"saltelli\" under [design]");
+                    src.error(
+                        v.span(),
+                        "analysis.sobol",
+                        format!(
+                            "Sobol' indices need a saltelli design, this study's design is {}",
+                            design.kind()
+                        ),
+                        "set kind = \"saltelli\" under [design]",
+                    );
                 }
                 analyses.sobol = Some(spec);
             }
         }
         if let Some((b, span)) = t.boolean(&mut src, "morris") {
             if b && !matches!(design, DesignSpec::Morris { .. }) {
-                src.error(span, "analysis.morris", format!("Morris screening needs a morris design, this study's design is {}", design.kind()), "set kind = \"morris\" under [design]");
+                src.error(
+                    span,
+                    "analysis.morris",
+                    format!(
+                        "Morris screening needs a morris design, this study's design is {}",
+                        design.kind()
+                    ),
+                    "set kind = \"morris\" under [design]",
+                );
             }
             analyses.morris = b;
         }
-        for (key, slot) in [("regression", &mut analyses.regression), ("dgsm", &mut analyses.dgsm)] {
+        for (key, slot) in [
+            ("regression", &mut analyses.regression),
+            ("dgsm", &mut analyses.dgsm),
+        ] {
             if let Some((b, span)) = t.boolean(&mut src, key) {
-                if b && !matches!(design, DesignSpec::MonteCarlo { .. } | DesignSpec::LatinHypercube { .. } | DesignSpec::Sobol { .. } | DesignSpec::Saltelli { .. }) {
+                if b && !matches!(
+                    design,
+                    DesignSpec::MonteCarlo { .. }
+                        | DesignSpec::LatinHypercube { .. }
+                        | DesignSpec::Sobol { .. }
+                        | DesignSpec::Saltelli { .. }
+                ) {
                     src.error(span, &format!("analysis.{key}"), format!("{key} needs a random design (monte-carlo, latin-hypercube, sobol or saltelli), this study's design is {}", design.kind()), "change [design] kind");
                 }
                 *slot = b;
             }
         }
         if let Some(mut pt) = t.table(&mut src, "pce") {
-            let degree = pt.unsigned(&mut src, "degree").map(|v| v.0 as usize).unwrap_or(4);
+            let degree = pt
+                .unsigned(&mut src, "degree")
+                .map(|v| v.0 as usize)
+                .unwrap_or(4);
             let q_norm = pt.number(&mut src, "q_norm").map(|v| v.0).unwrap_or(1.0);
             if !(q_norm > 0.0 && q_norm <= 1.0) {
-                src.error(pt.span.clone(), "analysis.pce.q_norm", format!("q_norm must be in (0, 1], got {q_norm}"), "use 1 (total degree) or e.g. 0.75 (hyperbolic)");
+                src.error(
+                    pt.span.clone(),
+                    "analysis.pce.q_norm",
+                    format!("q_norm must be in (0, 1], got {q_norm}"),
+                    "use 1 (total degree) or e.g. 0.75 (hyperbolic)",
+                );
             }
             for inp in &inputs {
-                if !matches!(inp.dist, Distribution::Uniform { .. } | Distribution::Normal { .. }) {
-                    src.error(pt.span.clone(), "analysis.pce", format!("the PCE supports uniform and normal inputs; `{}` is {}", registry.specs[inp.param].key, inp.dist.kind()), "use uniform or normal distributions for a PCE study");
+                if !matches!(
+                    inp.dist,
+                    Distribution::Uniform { .. } | Distribution::Normal { .. }
+                ) {
+                    src.error(
+                        pt.span.clone(),
+                        "analysis.pce",
+                        format!(
+                            "the PCE supports uniform and normal inputs; `{}` is {}",
+                            registry.specs[inp.param].key,
+                            inp.dist.kind()
+                        ),
+                        "use uniform or normal distributions for a PCE study",
+                    );
                 }
             }
             pt.finish(&mut src, &["degree", "q_norm"]);
             analyses.pce = Some(PceSpec { degree, q_norm });
         }
-        t.finish(&mut src, &["local", "sobol", "morris", "regression", "dgsm", "pce"]);
+        t.finish(
+            &mut src,
+            &["local", "sobol", "morris", "regression", "dgsm", "pce"],
+        );
     }
 
     // [run]
-    let mut run = RunSpec { chunk: 4096, trajectory_times: Vec::new(), allow_outside_domain: allow_outside };
+    let mut run = RunSpec {
+        chunk: 4096,
+        trajectory_times: Vec::new(),
+        allow_outside_domain: allow_outside,
+    };
     if let Some(mut t) = top.table(&mut src, "run") {
         if let Some((c, span)) = t.unsigned(&mut src, "chunk") {
             if c == 0 {
-                src.error(span, "run.chunk", "chunk must be > 0", "use e.g. chunk = 4096");
+                src.error(
+                    span,
+                    "run.chunk",
+                    "chunk must be > 0",
+                    "use e.g. chunk = 4096",
+                );
             } else {
                 run.chunk = c;
             }
@@ -680,13 +1005,21 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
         if let Some(times) = t.numbers(&mut src, "trajectory_times") {
             for (v, span) in &times {
                 if *v < 0.0 {
-                    src.error(span.clone(), "run.trajectory_times", format!("times must be >= 0 s, got {v}"), "give times in seconds from the start");
+                    src.error(
+                        span.clone(),
+                        "run.trajectory_times",
+                        format!("times must be >= 0 s, got {v}"),
+                        "give times in seconds from the start",
+                    );
                 }
             }
             run.trajectory_times = times.into_iter().map(|v| v.0).collect();
         }
         let _ = t.boolean(&mut src, "allow_outside_domain");
-        t.finish(&mut src, &["chunk", "trajectory_times", "allow_outside_domain"]);
+        t.finish(
+            &mut src,
+            &["chunk", "trajectory_times", "allow_outside_domain"],
+        );
     }
 
     top.finish(&mut src, TOP_KEYS);
@@ -699,7 +1032,11 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
     for (pi, v) in constants {
         base.values[pi] = v;
     }
-    let hash: String = hasher.finalize().iter().map(|b| format!("{b:02x}")).collect();
+    let hash: String = hasher
+        .finalize()
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
     Ok(Study {
         file: path.to_path_buf(),
         text: text.to_string(),
@@ -721,18 +1058,42 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
 }
 
 /// Parse one `[vary]` entry. `reference` is the base value, for relative forms.
-fn parse_distribution(src: &mut Source<'_>, t: &mut Table<'_, '_>, reference: Option<f64>) -> Option<Distribution> {
-    let kinds = ["constant", "uniform", "normal", "truncated-normal", "lognormal", "triangular", "discrete-uniform", "relative", "relative-normal"];
+fn parse_distribution(
+    src: &mut Source<'_>,
+    t: &mut Table<'_, '_>,
+    reference: Option<f64>,
+) -> Option<Distribution> {
+    let kinds = [
+        "constant",
+        "uniform",
+        "normal",
+        "truncated-normal",
+        "lognormal",
+        "triangular",
+        "discrete-uniform",
+        "relative",
+        "relative-normal",
+    ];
     let Some((kind, kspan)) = choice(src, t, "dist", &kinds) else {
         if t.table.get("dist").is_none() {
-            src.error(t.span.clone(), &t.key_path("dist"), "missing `dist`", format!("give dist = one of {}", kinds.join(", ")));
+            src.error(
+                t.span.clone(),
+                &t.key_path("dist"),
+                "missing `dist`",
+                format!("give dist = one of {}", kinds.join(", ")),
+            );
         }
         return None;
     };
     let need = |src: &mut Source<'_>, t: &mut Table<'_, '_>, key: &str| -> Option<f64> {
         let v = t.number(src, key).map(|v| v.0);
         if v.is_none() && t.table.get(key).is_none() {
-            src.error(kspan.clone(), &t.key_path(key), format!("a {kind} distribution needs `{key}`"), format!("add `{key} = ...`"));
+            src.error(
+                kspan.clone(),
+                &t.key_path(key),
+                format!("a {kind} distribution needs `{key}`"),
+                format!("add `{key} = ...`"),
+            );
         }
         v
     };
@@ -745,37 +1106,72 @@ fn parse_distribution(src: &mut Source<'_>, t: &mut Table<'_, '_>, reference: Op
         "uniform" => {
             let (low, high) = (need(src, t, "low"), need(src, t, "high"));
             t.finish(src, &["dist", "low", "high"]);
-            Distribution::Uniform { low: low?, high: high? }
+            Distribution::Uniform {
+                low: low?,
+                high: high?,
+            }
         }
         "normal" => {
             let (mean, sd) = (need(src, t, "mean"), need(src, t, "sd"));
             t.finish(src, &["dist", "mean", "sd"]);
-            Distribution::Normal { mean: mean?, sd: sd? }
+            Distribution::Normal {
+                mean: mean?,
+                sd: sd?,
+            }
         }
         "truncated-normal" => {
-            let (mean, sd, low, high) = (need(src, t, "mean"), need(src, t, "sd"), need(src, t, "low"), need(src, t, "high"));
+            let (mean, sd, low, high) = (
+                need(src, t, "mean"),
+                need(src, t, "sd"),
+                need(src, t, "low"),
+                need(src, t, "high"),
+            );
             t.finish(src, &["dist", "mean", "sd", "low", "high"]);
-            Distribution::TruncatedNormal { mean: mean?, sd: sd?, low: low?, high: high? }
+            Distribution::TruncatedNormal {
+                mean: mean?,
+                sd: sd?,
+                low: low?,
+                high: high?,
+            }
         }
         "lognormal" => {
             let (mu, sigma) = (need(src, t, "mu"), need(src, t, "sigma"));
             t.finish(src, &["dist", "mu", "sigma"]);
-            Distribution::LogNormal { mu: mu?, sigma: sigma? }
+            Distribution::LogNormal {
+                mu: mu?,
+                sigma: sigma?,
+            }
         }
         "triangular" => {
-            let (low, mode, high) = (need(src, t, "low"), need(src, t, "mode"), need(src, t, "high"));
+            let (low, mode, high) = (
+                need(src, t, "low"),
+                need(src, t, "mode"),
+                need(src, t, "high"),
+            );
             t.finish(src, &["dist", "low", "mode", "high"]);
-            Distribution::Triangular { low: low?, mode: mode?, high: high? }
+            Distribution::Triangular {
+                low: low?,
+                mode: mode?,
+                high: high?,
+            }
         }
         "discrete-uniform" => {
             let (low, high) = (need(src, t, "low"), need(src, t, "high"));
             t.finish(src, &["dist", "low", "high"]);
             let (low, high) = (low?, high?);
             if low.fract() != 0.0 || high.fract() != 0.0 {
-                src.error(kspan, &t.key_path("low"), format!("discrete-uniform bounds must be integers, got {low} and {high}"), "give whole numbers");
+                src.error(
+                    kspan,
+                    &t.key_path("low"),
+                    format!("discrete-uniform bounds must be integers, got {low} and {high}"),
+                    "give whole numbers",
+                );
                 return None;
             }
-            Distribution::DiscreteUniform { low: low as i64, high: high as i64 }
+            Distribution::DiscreteUniform {
+                low: low as i64,
+                high: high as i64,
+            }
         }
         "relative" | "relative-normal" => {
             let key = if kind == "relative" { "spread" } else { "sd" };
@@ -784,18 +1180,34 @@ fn parse_distribution(src: &mut Source<'_>, t: &mut Table<'_, '_>, reference: Op
             let spread = spread?;
             let r = reference?;
             if spread <= 0.0 {
-                src.error(kspan, &t.key_path(key), format!("{key} must be > 0, got {spread}"), format!("give a fraction of the base value, e.g. {key} = 0.1 for 10 %"));
+                src.error(
+                    kspan,
+                    &t.key_path(key),
+                    format!("{key} must be > 0, got {spread}"),
+                    format!("give a fraction of the base value, e.g. {key} = 0.1 for 10 %"),
+                );
                 return None;
             }
             if r == 0.0 {
-                src.error(kspan, &t.path, "a relative distribution needs a non-zero base value", "give absolute bounds with dist = \"uniform\"");
+                src.error(
+                    kspan,
+                    &t.path,
+                    "a relative distribution needs a non-zero base value",
+                    "give absolute bounds with dist = \"uniform\"",
+                );
                 return None;
             }
             if kind == "relative" {
                 let (a, b) = (r * (1.0 - spread), r * (1.0 + spread));
-                Distribution::Uniform { low: a.min(b), high: a.max(b) }
+                Distribution::Uniform {
+                    low: a.min(b),
+                    high: a.max(b),
+                }
             } else {
-                Distribution::Normal { mean: r, sd: (r * spread).abs() }
+                Distribution::Normal {
+                    mean: r,
+                    sd: (r * spread).abs(),
+                }
             }
         }
         _ => unreachable!("choice() only returns listed kinds"),

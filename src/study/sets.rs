@@ -25,27 +25,111 @@ struct Unit {
 }
 
 const UNITS: &[Unit] = &[
-    Unit { tag: "1", si: "1", factor: 1.0 },
-    Unit { tag: "m", si: "m", factor: 1.0 },
-    Unit { tag: "cm", si: "m", factor: 1e-2 },
-    Unit { tag: "mm", si: "m", factor: 1e-3 },
-    Unit { tag: "in", si: "m", factor: 0.0254 },
-    Unit { tag: "kg", si: "kg", factor: 1.0 },
-    Unit { tag: "g", si: "kg", factor: 1e-3 },
-    Unit { tag: "lb", si: "kg", factor: 0.453_592_37 },
-    Unit { tag: "rad", si: "rad", factor: 1.0 },
-    Unit { tag: "deg", si: "rad", factor: std::f64::consts::PI / 180.0 },
-    Unit { tag: "Pa", si: "Pa", factor: 1.0 },
-    Unit { tag: "kPa", si: "Pa", factor: 1e3 },
-    Unit { tag: "MPa", si: "Pa", factor: 1e6 },
-    Unit { tag: "psi", si: "Pa", factor: 6_894.757_293_168 },
-    Unit { tag: "m/s^2", si: "m/s^2", factor: 1.0 },
-    Unit { tag: "kg/m^3", si: "kg/m^3", factor: 1.0 },
-    Unit { tag: "g/cm^3", si: "kg/m^3", factor: 1e3 },
-    Unit { tag: "s", si: "s", factor: 1.0 },
-    Unit { tag: "N", si: "N", factor: 1.0 },
-    Unit { tag: "m/s", si: "m/s", factor: 1.0 },
-    Unit { tag: "rad/s", si: "rad/s", factor: 1.0 },
+    Unit {
+        tag: "1",
+        si: "1",
+        factor: 1.0,
+    },
+    Unit {
+        tag: "m",
+        si: "m",
+        factor: 1.0,
+    },
+    Unit {
+        tag: "cm",
+        si: "m",
+        factor: 1e-2,
+    },
+    Unit {
+        tag: "mm",
+        si: "m",
+        factor: 1e-3,
+    },
+    Unit {
+        tag: "in",
+        si: "m",
+        factor: 0.0254,
+    },
+    Unit {
+        tag: "kg",
+        si: "kg",
+        factor: 1.0,
+    },
+    Unit {
+        tag: "g",
+        si: "kg",
+        factor: 1e-3,
+    },
+    Unit {
+        tag: "lb",
+        si: "kg",
+        factor: 0.453_592_37,
+    },
+    Unit {
+        tag: "rad",
+        si: "rad",
+        factor: 1.0,
+    },
+    Unit {
+        tag: "deg",
+        si: "rad",
+        factor: std::f64::consts::PI / 180.0,
+    },
+    Unit {
+        tag: "Pa",
+        si: "Pa",
+        factor: 1.0,
+    },
+    Unit {
+        tag: "kPa",
+        si: "Pa",
+        factor: 1e3,
+    },
+    Unit {
+        tag: "MPa",
+        si: "Pa",
+        factor: 1e6,
+    },
+    Unit {
+        tag: "psi",
+        si: "Pa",
+        factor: 6_894.757_293_168,
+    },
+    Unit {
+        tag: "m/s^2",
+        si: "m/s^2",
+        factor: 1.0,
+    },
+    Unit {
+        tag: "kg/m^3",
+        si: "kg/m^3",
+        factor: 1.0,
+    },
+    Unit {
+        tag: "g/cm^3",
+        si: "kg/m^3",
+        factor: 1e3,
+    },
+    Unit {
+        tag: "s",
+        si: "s",
+        factor: 1.0,
+    },
+    Unit {
+        tag: "N",
+        si: "N",
+        factor: 1.0,
+    },
+    Unit {
+        tag: "m/s",
+        si: "m/s",
+        factor: 1.0,
+    },
+    Unit {
+        tag: "rad/s",
+        si: "rad/s",
+        factor: 1.0,
+    },
 ];
 
 /// Convert `value` given in unit `tag` to the SI unit `si`. Err lists the accepted tags.
@@ -94,19 +178,38 @@ pub fn parse_set(path: &Path, text: &str, registry: Registry) -> Result<SetFile,
     let mut model = String::new();
     let mut source = String::new();
     if let Some(mut set) = top.table(&mut src, "set") {
-        name = set.string(&mut src, "name").map(|v| v.0).unwrap_or_default();
-        source = set.string(&mut src, "source").map(|v| v.0).unwrap_or_default();
+        name = set
+            .string(&mut src, "name")
+            .map(|v| v.0)
+            .unwrap_or_default();
+        source = set
+            .string(&mut src, "source")
+            .map(|v| v.0)
+            .unwrap_or_default();
         let _ = set.string(&mut src, "description");
         let _ = set.string(&mut src, "kind");
         if let Some((m, span)) = set.string(&mut src, "model") {
             if m != "paper-2023" && m != "wong-reece" {
-                src.error(span, "set.model", format!("unknown model `{m}`"), "use \"paper-2023\"");
+                src.error(
+                    span,
+                    "set.model",
+                    format!("unknown model `{m}`"),
+                    "use \"paper-2023\"",
+                );
             }
             model = m;
         }
-        set.finish(&mut src, &["name", "source", "description", "kind", "model"]);
+        set.finish(
+            &mut src,
+            &["name", "source", "description", "kind", "model"],
+        );
     } else {
-        src.error(0..0, "set", "missing [set] section", "add [set] with name, model and source");
+        src.error(
+            0..0,
+            "set",
+            "missing [set] section",
+            "add [set] with name, model and source",
+        );
     }
     let mut values = Vec::new();
     if let Some(mut vals) = top.table(&mut src, "values") {
@@ -117,7 +220,15 @@ pub fn parse_set(path: &Path, text: &str, registry: Registry) -> Result<SetFile,
                     .suggest(&key)
                     .map(|s| format!("did you mean `{s}`? "))
                     .unwrap_or_default();
-                src.error(kspan, &path_key, format!("unknown parameter `{key}`"), format!("{hint}the model's parameters are {}", registry.keys().collect::<Vec<_>>().join(", ")));
+                src.error(
+                    kspan,
+                    &path_key,
+                    format!("unknown parameter `{key}`"),
+                    format!(
+                        "{hint}the model's parameters are {}",
+                        registry.keys().collect::<Vec<_>>().join(", ")
+                    ),
+                );
                 vals.mark_used(&key);
                 continue;
             };
@@ -130,30 +241,64 @@ pub fn parse_set(path: &Path, text: &str, registry: Registry) -> Result<SetFile,
             let _ = entry.string(&mut src, "note");
             entry.finish(&mut src, &["value", "unit", "sd", "note"]);
             let Some((v, vspan)) = v else {
-                src.error(kspan, &path_key, "missing `value`", "write { value = ..., unit = \"...\" }");
+                src.error(
+                    kspan,
+                    &path_key,
+                    "missing `value`",
+                    "write { value = ..., unit = \"...\" }",
+                );
                 continue;
             };
             let Some((unit, uspan)) = unit else {
-                src.error(kspan, &path_key, "missing `unit`", format!("state the unit the value is given in (SI: \"{}\")", spec.unit));
+                src.error(
+                    kspan,
+                    &path_key,
+                    "missing `unit`",
+                    format!(
+                        "state the unit the value is given in (SI: \"{}\")",
+                        spec.unit
+                    ),
+                );
                 continue;
             };
             let si = match to_si(v, &unit, spec.unit) {
                 Ok(x) => x,
                 Err(accepted) => {
-                    src.error(uspan, &format!("{path_key}.unit"), format!("unit `{unit}` does not fit {} (SI unit {})", spec.symbol, spec.unit), format!("use one of: {accepted}"));
+                    src.error(
+                        uspan,
+                        &format!("{path_key}.unit"),
+                        format!(
+                            "unit `{unit}` does not fit {} (SI unit {})",
+                            spec.symbol, spec.unit
+                        ),
+                        format!("use one of: {accepted}"),
+                    );
                     continue;
                 }
             };
             let sd_si = match sd {
                 Some((s, sspan)) if s <= 0.0 => {
-                    src.error(sspan, &format!("{path_key}.sd"), format!("sd must be > 0, got {s}"), "give a positive standard uncertainty, or remove `sd`");
+                    src.error(
+                        sspan,
+                        &format!("{path_key}.sd"),
+                        format!("sd must be > 0, got {s}"),
+                        "give a positive standard uncertainty, or remove `sd`",
+                    );
                     None
                 }
                 Some((s, _)) => to_si(s, &unit, spec.unit).ok(),
                 None => None,
             };
             if !spec.domain.contains(si) {
-                src.error(vspan, &format!("{path_key}.value"), format!("{} = {si} {} is outside its domain ({})", spec.symbol, spec.unit, spec.domain), format!("give a value {}", spec.domain));
+                src.error(
+                    vspan,
+                    &format!("{path_key}.value"),
+                    format!(
+                        "{} = {si} {} is outside its domain ({})",
+                        spec.symbol, spec.unit, spec.domain
+                    ),
+                    format!("give a value {}", spec.domain),
+                );
                 continue;
             }
             let (line, _) = src.line_col(kspan.start);
@@ -167,7 +312,12 @@ pub fn parse_set(path: &Path, text: &str, registry: Registry) -> Result<SetFile,
         }
         vals.finish(&mut src, &[]);
     } else {
-        src.error(0..0, "values", "missing [values] section", "add [values] with one entry per parameter");
+        src.error(
+            0..0,
+            "values",
+            "missing [values] section",
+            "add [values] with one entry per parameter",
+        );
     }
     top.finish(&mut src, &["set", "values"]);
     if src.diags.is_empty() {
@@ -189,7 +339,10 @@ mod tests {
 
     #[test]
     fn converts_units_and_reports_wrong_ones() {
-        assert_eq!(to_si(30.0, "deg", "rad").unwrap(), 30.0 * std::f64::consts::PI / 180.0);
+        assert_eq!(
+            to_si(30.0, "deg", "rad").unwrap(),
+            30.0 * std::f64::consts::PI / 180.0
+        );
         assert_eq!(to_si(0.2, "kPa", "Pa").unwrap(), 200.0);
         assert!(to_si(1.0, "kPa", "m").unwrap_err().contains("mm"));
         let text = "[set]\nname = \"x\"\nmodel = \"paper-2023\"\n[values]\nw_w = { value = 7.62, unit = \"kPa\" }\nthta_en = { value = 1, unit = \"rad\" }\n";
