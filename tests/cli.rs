@@ -382,7 +382,7 @@ fn results_do_not_depend_on_threads_chunks_or_shards() {
     let df = grouser::output::read(&a.join("samples.parquet")).unwrap();
     assert_eq!(df.height(), 1536);
     let status = df.column("status").unwrap().str().unwrap();
-    assert!(status.into_iter().all(|v| v == Some("ok")));
+    assert!((0..df.height()).all(|i| status.get(i) == Some("ok")));
     let md = grouser::output::read_metadata(&a.join("samples.parquet")).unwrap();
     let get = |k: &str| md.iter().find(|(key, _)| key == k).map(|(_, v)| v.clone());
     assert_eq!(get("grouser.seed").as_deref(), Some("11"));

@@ -1024,6 +1024,7 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
 
     top.finish(&mut src, TOP_KEYS);
     let mut diags = extra_diags;
+    src.diags.sort_by_key(|d| (d.line, d.column));
     diags.extend(src.diags);
     if !diags.is_empty() {
         return Err(diags);

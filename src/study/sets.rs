@@ -320,6 +320,7 @@ pub fn parse_set(path: &Path, text: &str, registry: Registry) -> Result<SetFile,
         );
     }
     top.finish(&mut src, &["set", "values"]);
+    src.diags.sort_by_key(|d| (d.line, d.column));
     if src.diags.is_empty() {
         Ok(SetFile {
             name,
