@@ -65,6 +65,27 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Write a study's design as Parquet (parameters per row, no model evaluation), for an
+    /// external model to evaluate.
+    Sample {
+        study: PathBuf,
+        /// Output file (default: OUT/design.parquet).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Run a study's analyses on outputs produced by an external model: a Parquet file with
+    /// a `sample` column and one numeric column per output.
+    Analyze {
+        study: PathBuf,
+        #[arg(long)]
+        outputs: PathBuf,
+        /// The design file written by `grouser sample`, checked against the study.
+        #[arg(long)]
+        design: Option<PathBuf>,
+        /// Output directory for the analysis tables (default: the study's output).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Reproduce the paper's Tables III-IV side by side (and optionally write the report).
     Reproduce {
         /// Write the Markdown report here (e.g. docs/paper-reproduction.md).
@@ -122,6 +143,13 @@ pub fn main() -> ExitCode {
         Command::Merge { out, dirs } => cmd_merge(&out, &dirs),
         Command::Local { study, out } => cmd_local(&study, out),
         Command::Reproduce { write } => cmd_reproduce(write),
+        Command::Sample { study, out } => cmd_sample(&study, out),
+        Command::Analyze {
+            study,
+            outputs,
+            design,
+            out,
+        } => cmd_analyze(&study, &outputs, design, out),
     };
     match r {
         Ok(code) => ExitCode::from(code),
@@ -381,7 +409,13 @@ fn finish_outputs(
         || study.analyses.pce.is_some();
     if wants_global && n_chunks > 0 {
         let ev = output::global::read_evaluated(&root.join("samples.parquet"), study, model)?;
-        let res = grouser::runner::analyze::analyze(study, model, &ev, local.as_ref());
+        let names: Vec<String> = study
+            .outputs
+            .iter()
+            .map(|&k| model.outputs()[k].key.to_string())
+            .collect();
+        let res =
+            grouser::runner::analyze::analyze(study, Some(model), &names, &ev, local.as_ref());
         for w in &res.warnings {
             eprintln!("warning: {w}");
         }
@@ -579,5 +613,96 @@ fn cmd_reproduce(write: Option<PathBuf>) -> Result<u8, Fail> {
         std::fs::write(&path, text)?;
         eprintln!("wrote {}", path.display());
     }
+    Ok(0)
+}
+
+fn cmd_sample(path: &Path, out: Option<PathBuf>) -> Result<u8, Fail> {
+    let study = load(path)?;
+    let model = study.model.build();
+    let design = study
+        .design
+        .build(study.inputs.len(), study.seed)
+        .map_err(|e| Fail(2, format!("error: {}: {e}", path.display())))?;
+    let file = out.unwrap_or_else(|| study.output.join("design.parquet"));
+    if let Some(dir) = file.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    let ch = runner::sample_chunk(&study, design.as_ref(), 0, 0..design.len());
+    output::write_design(&file, &study, model.as_ref(), &ch)?;
+    eprintln!(
+        "wrote {} ({} rows, {} design, {} varied inputs)",
+        file.display(),
+        design.len(),
+        study.design.kind(),
+        study.inputs.len()
+    );
+    Ok(0)
+}
+
+fn cmd_analyze(
+    path: &Path,
+    outputs: &Path,
+    design_file: Option<PathBuf>,
+    out: Option<PathBuf>,
+) -> Result<u8, Fail> {
+    let study = load(path)?;
+    let model = study.model.build();
+    let design = study
+        .design
+        .build(study.inputs.len(), study.seed)
+        .map_err(|e| Fail(2, format!("error: {}: {e}", path.display())))?;
+    if let Some(df) = design_file {
+        let md = output::read_metadata(&df)?;
+        let hash = md
+            .iter()
+            .find(|(k, _)| k == "grouser.study_hash")
+            .map(|(_, v)| v.clone())
+            .unwrap_or_default();
+        if hash != study.hash {
+            return Err(Fail(
+                2,
+                format!(
+                    "error: {} was not written by `grouser sample {}` (study hash differs): regenerate the design",
+                    df.display(),
+                    path.display()
+                ),
+            ));
+        }
+    }
+    let rows = design.len() as usize;
+    let (names, cols) = output::global::read_external_outputs(outputs, rows)
+        .map_err(|e| Fail(2, format!("error: {e}")))?;
+    // Inputs are regenerated from the study (deterministic), not trusted from a file.
+    let ch = runner::sample_chunk(&study, design.as_ref(), 0, 0..design.len());
+    let inputs: Vec<Vec<f64>> = study
+        .inputs
+        .iter()
+        .map(|i| ch.params[i.param].clone())
+        .collect();
+    let valid: Vec<bool> = (0..rows)
+        .map(|r| ch.status[r] == runner::STATUS_OK && cols.iter().all(|c| c[r].is_finite()))
+        .collect();
+    let ev = grouser::runner::analyze::Evaluated {
+        inputs,
+        outputs: cols,
+        valid,
+    };
+    let res = grouser::runner::analyze::analyze(&study, None, &names, &ev, None);
+    for w in &res.warnings {
+        eprintln!("warning: {w}");
+    }
+    let dir = out.unwrap_or_else(|| study.output.clone());
+    std::fs::create_dir_all(&dir)?;
+    let md = output::study_metadata(&study, model.as_ref(), rows as u64);
+    let files = output::global::write_global(&dir, &res, &md)?;
+    for n in &names {
+        eprint!("{}", output::global::render_rankings(&res, n));
+    }
+    eprintln!(
+        "analysed {} outputs of {rows} rows; wrote {} in {}",
+        names.len(),
+        files.join(", "),
+        dir.display()
+    );
     Ok(0)
 }

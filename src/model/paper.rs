@@ -240,12 +240,19 @@ pub struct WheelForces<T> {
 pub struct PaperModel {
     pub options: PaperOptions,
     rule: CubicRule,
+    /// The same rule in lane blocks for the fast `f64` path (see `fast`).
+    blocks: fast::Blocks,
 }
 
 impl PaperModel {
     pub fn new(options: PaperOptions) -> PaperModel {
         let rule = CubicRule::new(options.nodes.max(1));
-        PaperModel { options, rule }
+        let blocks = fast::Blocks::new(&rule);
+        PaperModel {
+            options,
+            rule,
+            blocks,
+        }
     }
 
     /// Check the model's domain, parameter by parameter and the combined constraints.
@@ -402,12 +409,25 @@ impl PaperModel {
 
     /// All outputs, generic over the scalar.
     fn outputs_generic<T: DualNum<Primitive = f64> + Copy>(&self, x: &[T], out: &mut [T], t: f64) {
-        let o = &self.options;
         let wf = self.wheel_forces(x);
-        let proj = match o.projection {
+        let proj = match self.options.projection {
             Projection::None => T::one(),
             Projection::SinThetaMax => wf.theta_max.sin(),
         };
+        self.combine(x, &wf, proj, out, t);
+    }
+
+    /// Eqs. 1–2 from the per-wheel forces: projection `proj`, weights, wheels, p and v.
+    #[inline(always)]
+    fn combine<T: DualNum<Primitive = f64> + Copy>(
+        &self,
+        x: &[T],
+        wf: &WheelForces<T>,
+        proj: T,
+        out: &mut [T],
+        t: f64,
+    ) {
+        let o = &self.options;
         let wheels = f64::from(o.wheels);
         let per_wheel_x = proj * (wf.normal * o.weights.normal + wf.grouser * o.weights.grouser)
             - wf.shear_x * o.weights.shear;
@@ -445,16 +465,14 @@ impl Model for PaperModel {
 
     fn evaluate(&self, x: &[f64], out: &mut [f64]) -> Result<(), Invalid> {
         self.check_domain(x)?;
-        self.outputs_generic(x, out, self.options.time);
-        check_finite(&OUTPUTS, out)
+        self.outputs_f64(x, out, self.options.time)
     }
 
     fn evaluate_at(&self, x: &[f64], t: f64, out: &mut [f64]) -> Option<Result<(), Invalid>> {
         if let Err(e) = self.check_domain(x) {
             return Some(Err(e));
         }
-        self.outputs_generic(x, out, t);
-        Some(check_finite(&OUTPUTS, out))
+        Some(self.outputs_f64(x, out, t))
     }
 
     fn derivative(&self, x: &[f64], k: usize, out: &mut [f64]) -> Option<Result<(), Invalid>> {
@@ -509,6 +527,481 @@ impl Model for PaperModel {
             o.nodes,
             o.grouser_angle
         )
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// The fast f64 path
+// ---------------------------------------------------------------------------------------
+
+impl PaperModel {
+    /// All outputs in `f64`: the fast path where it applies (see `fast`), else the generic
+    /// path. Any non-finite result is recomputed by the generic path, so that errors are
+    /// exactly the generic path's errors.
+    fn outputs_f64(&self, x: &[f64], out: &mut [f64], t: f64) -> Result<(), Invalid> {
+        match self.wheel_forces_fast(x) {
+            Some((wf, proj)) => {
+                self.combine(x, &wf, proj, out, t);
+                if out.iter().all(|v| v.is_finite()) {
+                    return Ok(());
+                }
+                self.outputs_generic(x, out, t);
+            }
+            None => self.outputs_generic(x, out, t),
+        }
+        check_finite(&OUTPUTS, out)
+    }
+
+    /// Per-wheel forces and the projection factor by the fast path, or `None` where the
+    /// fast path does not apply (then the generic path must be used). Same equations as
+    /// `wheel_forces`, rearranged for accuracy and vector lanes (see `fast`).
+    #[inline]
+    pub fn wheel_forces_fast(&self, x: &[f64]) -> Option<(WheelForces<f64>, f64)> {
+        fast::wheel_forces(self, x)
+    }
+
+    /// Per-wheel forces and projection factor by the generic path at `f64` (for tests and
+    /// benchmarks comparing the two paths).
+    pub fn wheel_forces_generic(&self, x: &[f64]) -> (WheelForces<f64>, f64) {
+        let wf = self.wheel_forces(x);
+        let proj = match self.options.projection {
+            Projection::None => 1.0,
+            Projection::SinThetaMax => wf.theta_max.sin(),
+        };
+        (wf, proj)
+    }
+
+    /// All outputs by the generic path only (no fast path), for tests and benchmarks.
+    pub fn evaluate_generic(&self, x: &[f64], out: &mut [f64]) -> Result<(), Invalid> {
+        self.check_domain(x)?;
+        self.outputs_generic(x, out, self.options.time);
+        check_finite(&OUTPUTS, out)
+    }
+}
+
+/// The fast `f64` evaluation of Eqs. 3–15.
+///
+/// Same function as `PaperModel::wheel_forces`, rearranged so that one evaluation needs
+/// few transcendental calls and its node loop runs in SIMD lanes:
+///
+/// * Node angles enter only through a = d1·u (region 1, θ = θ_en − a) and b = d2·u
+///   (region 2, θ = θ_ex + b), both in [0, π/4] on this path. With sin a and
+///   vers a = 1 − cos a (both by polynomials, no range reduction),
+///   cos θ − cos θ_en = sin θ_en·sin a − cos θ_en·vers a,
+///   sin θ_en − sin θ = sin θ_en·vers a + cos θ_en·sin a (region 1) and
+///   sin θ = sin θ_ex·(1 − vers b) + cos θ_ex·sin b (region 2): no cancellation, so this
+///   path is at least as accurate as the generic one.
+/// * σ = k·base^n with k = (c·K_c + ρ·g·w_w·K_p)·(w_r/w_w)^n is computed as
+///   (c·K_c + ρ·g·w_w·K_p)·exp(n·ln(base·w_r/w_w)): one ln and one exp per node, none per
+///   evaluation.
+/// * The per-evaluation angles (θ_en, θ_ex, φ, β, θ_max) go through one lane-parallel
+///   sin/cos; tan φ = sin φ/cos φ and tan(φ/2 + π/4) = (1 + sin φ)/cos φ.
+/// * exp, ln and sin/vers are branch-free polynomial kernels (Cody–Waite reduction,
+///   Taylor/atanh series to < 1 ulp truncation), written over blocks of `W` lanes so that
+///   LLVM vectorises them; on x86-64 an AVX2+FMA copy is selected at run time.
+///
+/// The path declines (returns `None`) where its kernels would not be accurate: a or b
+/// beyond π/4, w_r/w_w outside [1e-150, 1e150], or non-finite intermediates. A test checks
+/// that it agrees with the generic path to 1e-12 relative over many points.
+mod fast {
+    use super::{GrouserCount, PaperModel, Projection, ShearDisplacement, WheelForces};
+    use crate::params::paper::idx;
+    use std::f64::consts::{FRAC_PI_4, PI};
+
+    /// Lanes per block.
+    pub const W: usize = 4;
+
+    /// A quadrature rule in blocks of `W` lanes; padding lanes repeat node 0 with weight 0
+    /// (finite wherever a real node is, contributing exactly 0).
+    #[derive(Debug, Clone)]
+    pub struct Blocks {
+        pub u: Vec<[f64; W]>,
+        pub w: Vec<[f64; W]>,
+    }
+
+    impl Blocks {
+        pub fn new(rule: &crate::model::quadrature::CubicRule) -> Blocks {
+            let n = rule.u.len();
+            let nb = n.div_ceil(W);
+            let mut u = vec![[rule.u[0]; W]; nb];
+            let mut w = vec![[0.0; W]; nb];
+            for i in 0..n {
+                u[i / W][i % W] = rule.u[i];
+                w[i / W][i % W] = rule.w[i];
+            }
+            Blocks { u, w }
+        }
+    }
+
+    /// `a·b + c`, fused where the target has FMA (`F = true` only inside the FMA copy).
+    #[inline(always)]
+    fn mad<const F: bool>(a: f64, b: f64, c: f64) -> f64 {
+        if F { a.mul_add(b, c) } else { a * b + c }
+    }
+
+    /// Horner evaluation of `c[0] + c[1]·z + ... `.
+    #[inline(always)]
+    fn horner<const F: bool, const K: usize>(z: f64, c: &[f64; K]) -> f64 {
+        let mut p = c[K - 1];
+        let mut i = K - 1;
+        while i > 0 {
+            i -= 1;
+            p = mad::<F>(p, z, c[i]);
+        }
+        p
+    }
+
+    const fn inv_factorials<const K: usize>(first: u32, step: u32, alternate: bool) -> [f64; K] {
+        // c[i] = ±1/(first + step·i)!
+        let mut c = [0.0; K];
+        let mut i = 0;
+        while i < K {
+            let m = first + step * i as u32;
+            let mut f = 1.0;
+            let mut j = 2;
+            while j <= m {
+                f *= j as f64;
+                j += 1;
+            }
+            c[i] = if alternate && i % 2 == 1 {
+                -1.0 / f
+            } else {
+                1.0 / f
+            };
+            i += 1;
+        }
+        c
+    }
+
+    /// sin r = r·(1 − r²/3! + ... + r^16/17!), |r| ≤ π/4: truncation below 1e-19.
+    const SIN: [f64; 9] = inv_factorials::<9>(1, 2, true);
+    /// vers r = 1 − cos r = r²·(1/2! − r²/4! + ... + r^16/18!), |r| ≤ π/4.
+    const VERS: [f64; 9] = inv_factorials::<9>(2, 2, true);
+    /// exp r = Σ r^k/k!, k ≤ 13, |r| ≤ ln2/2: truncation below 5e-18.
+    const EXP: [f64; 14] = inv_factorials::<14>(0, 1, false);
+    /// atanh series: ln m = 2s·Σ s^(2k)/(2k+1), k ≤ 10, |s| ≤ 0.1716: truncation < 3e-17.
+    const ATANH: [f64; 11] = {
+        let mut c = [0.0; 11];
+        let mut k = 0;
+        while k < 11 {
+            c[k] = 2.0 / (2 * k + 1) as f64;
+            k += 1;
+        }
+        c
+    };
+
+    /// (sin r, 1 − cos r) for |r| ≤ π/4.
+    #[inline(always)]
+    fn sin_vers<const F: bool>(r: f64) -> (f64, f64) {
+        let z = r * r;
+        (r * horner::<F, 9>(z, &SIN), z * horner::<F, 9>(z, &VERS))
+    }
+
+    /// 1.5·2^52: adding it rounds to an integer held in the low mantissa bits.
+    const MAGIC: f64 = 6755399441055744.0;
+    const LN2_HI: f64 = 6.93147180369123816490e-01;
+    const LN2_LO: f64 = 1.90821492927058770002e-10;
+
+    /// e^x for any x (NaN propagates; overflow gives +inf, underflow subnormals/0).
+    #[inline(always)]
+    fn exp<const F: bool>(x: f64) -> f64 {
+        let x = if x < -746.0 {
+            -746.0
+        } else if x > 710.0 {
+            710.0
+        } else {
+            x
+        };
+        let t = mad::<F>(x, std::f64::consts::LOG2_E, MAGIC);
+        let n = t - MAGIC;
+        let r = mad::<F>(-n, LN2_HI, x);
+        let r = mad::<F>(-n, LN2_LO, r);
+        let p = horner::<F, 14>(r, &EXP);
+        // 2^n as 2^n1·2^n2, n1 = round(n/2), so that both halves stay normal.
+        let t1 = mad::<F>(n, 0.5, MAGIC);
+        let n2 = n - (t1 - MAGIC);
+        let t2 = n2 + MAGIC;
+        let bias = 1023u64.wrapping_sub(MAGIC.to_bits());
+        let s1 = f64::from_bits(t1.to_bits().wrapping_add(bias) << 52);
+        let s2 = f64::from_bits(t2.to_bits().wrapping_add(bias) << 52);
+        p * s1 * s2
+    }
+
+    /// ln x for finite x > 0 (normal or subnormal).
+    #[inline(always)]
+    fn ln<const F: bool>(x: f64) -> f64 {
+        let sub = x < f64::MIN_POSITIVE;
+        let x = if sub { x * 18014398509481984.0 } else { x }; // 2^54
+        let k_off = if sub { 54.0 } else { 0.0 };
+        // Split x = 2^k·m with m in [√½, √2).
+        const SQRT_HALF: u64 = 0x3FE6_A09E_667F_3BCD;
+        let bits = x.to_bits();
+        let kb = bits.wrapping_sub(SQRT_HALF).wrapping_add(1024 << 52) >> 52; // k + 1024
+        let m = f64::from_bits(bits.wrapping_sub(kb << 52).wrapping_add(1024 << 52));
+        let kf = f64::from_bits(0x4330_0000_0000_0000 | kb) - (4503599627370496.0 + 1024.0) - k_off;
+        let f = m - 1.0;
+        let s = f / (2.0 + f);
+        let lm = s * horner::<F, 11>(s * s, &ATANH);
+        mad::<F>(kf, LN2_HI, mad::<F>(kf, LN2_LO, lm))
+    }
+
+    const PIO2_1: f64 = 1.57079632673412561417e+00;
+    const PIO2_2: f64 = 6.07710050630396597660e-11;
+    const PIO2_3: f64 = 2.02226624871116645580e-21;
+
+    /// (sin x, cos x) for |x| ≤ 1e5 (Cody–Waite reduction by π/2 in three parts).
+    #[inline(always)]
+    fn sin_cos<const F: bool>(x: f64) -> (f64, f64) {
+        let t = mad::<F>(x, std::f64::consts::FRAC_2_PI, MAGIC);
+        let q = t - MAGIC;
+        let r = mad::<F>(-q, PIO2_1, x);
+        let r = mad::<F>(-q, PIO2_2, r);
+        let r = mad::<F>(-q, PIO2_3, r);
+        let (sr, vr) = sin_vers::<F>(r);
+        let cr = 1.0 - vr;
+        let quadrant = t.to_bits() & 3;
+        let (s, c) = if quadrant & 1 == 0 {
+            (sr, cr)
+        } else {
+            (cr, -sr)
+        };
+        let (s, c) = if quadrant & 2 == 0 { (s, c) } else { (-s, -c) };
+        (s, c)
+    }
+
+    /// The per-evaluation scalars of the node loop.
+    #[derive(Clone, Copy)]
+    struct Pre {
+        d1: f64,
+        d2: f64,
+        sin_en: f64,
+        cos_en: f64,
+        sin_ex: f64,
+        cos_ex: f64,
+        /// θ_en − θ_ex and sin θ_en − sin θ_ex.
+        span: f64,
+        dsin: f64,
+        f: f64,
+        w_r: f64,
+        neg_inv_kx: f64,
+        neg_inv_ky: f64,
+        /// w_r·f_y·tan β (j_y = cy·(θ_en − θ)).
+        cy: f64,
+        n: f64,
+        ratio: f64,
+        pressure: f64,
+        c: f64,
+        tan_phi: f64,
+    }
+
+    /// Sums Σσw, Σ τ(1−e^{−j1/kx})w, Σ τ(1−e^{−j2/kx})w, and the lateral pair.
+    #[inline(always)]
+    fn node_sums<const F: bool, const LAT: bool>(p: &Pre, blocks: &Blocks) -> [f64; 5] {
+        let mut acc = [[0.0f64; W]; 5];
+        for (ub, wb) in blocks.u.iter().zip(&blocks.w) {
+            for l in 0..W {
+                let (u, w) = (ub[l], wb[l]);
+                let a = p.d1 * u;
+                let b = p.d2 * u;
+                let (sa, va) = sin_vers::<F>(a);
+                let (sb, vb) = sin_vers::<F>(b);
+                // cos θ − cos θ_en at θ = θ_en − a
+                let base = mad::<F>(p.sin_en, sa, -(p.cos_en * va));
+                let pos = base > 0.0;
+                let lb = ln::<F>(if pos { base * p.ratio } else { 1.0 });
+                let sigma = if pos {
+                    p.pressure * exp::<F>(p.n * lb)
+                } else {
+                    0.0
+                };
+                let tau = mad::<F>(sigma, p.tan_phi, p.c);
+                // j1 = w_r(a − f(sin θ_en − sin θ1)), j2 = w_r(θ_en − θ2 − f(sin θ_en − sin θ2))
+                let ds1 = mad::<F>(p.sin_en, va, p.cos_en * sa);
+                let j1 = p.w_r * mad::<F>(-p.f, ds1, a);
+                let ds2 = mad::<F>(p.sin_ex, vb, mad::<F>(-p.cos_ex, sb, p.dsin));
+                let back = p.span - b;
+                let j2 = p.w_r * mad::<F>(-p.f, ds2, back);
+                let e1 = exp::<F>(j1 * p.neg_inv_kx);
+                let e2 = exp::<F>(j2 * p.neg_inv_kx);
+                let tw = tau * w;
+                acc[0][l] = mad::<F>(sigma, w, acc[0][l]);
+                acc[1][l] = mad::<F>(tw, 1.0 - e1, acc[1][l]);
+                acc[2][l] = mad::<F>(tw, 1.0 - e2, acc[2][l]);
+                if LAT {
+                    let ey1 = exp::<F>(p.cy * a * p.neg_inv_ky);
+                    let ey2 = exp::<F>(p.cy * back * p.neg_inv_ky);
+                    acc[3][l] = mad::<F>(tw, 1.0 - ey1, acc[3][l]);
+                    acc[4][l] = mad::<F>(tw, 1.0 - ey2, acc[4][l]);
+                }
+            }
+        }
+        acc.map(|a| a.iter().sum())
+    }
+
+    /// sin and cos of up to 8 angles at once.
+    #[inline(always)]
+    fn sin_cos8<const F: bool>(x: [f64; 8]) -> ([f64; 8], [f64; 8]) {
+        let mut s = [0.0; 8];
+        let mut c = [0.0; 8];
+        for l in 0..8 {
+            (s[l], c[l]) = sin_cos::<F>(x[l]);
+        }
+        (s, c)
+    }
+
+    #[inline(always)]
+    fn forces<const F: bool>(m: &PaperModel, x: &[f64]) -> Option<(WheelForces<f64>, f64)> {
+        let o = &m.options;
+        let (w_w, h_g, w_r, n_g) = (x[idx::W_W], x[idx::H_G], x[idx::W_R], x[idx::N_G]);
+        let (t_en, k_x, a1, phi) = (x[idx::THETA_EN], x[idx::K_X], x[idx::A1], x[idx::PHI]);
+        let (t_ex, s, a2, g) = (x[idx::THETA_EX], x[idx::S], x[idx::A2], x[idx::G]);
+        let (q, c, rho, k_p) = (x[idx::Q], x[idx::C], x[idx::RHO], x[idx::K_P]);
+        let (k_c, beta, k_y) = (x[idx::K_C], x[idx::BETA], x[idx::K_Y]);
+        let (n0, n1) = (x[idx::N0], x[idx::N1]);
+
+        let n = n0 + n1 * s.abs(); // Eq. 5
+        let t_max = (a1 + a2 * s) * t_en; // Eq. 7
+        let d1 = t_en - t_max;
+        let d2 = t_max - t_ex;
+        let ratio = w_r / w_w;
+        let ok = d1 > 0.0
+            && d1 <= FRAC_PI_4
+            && d2 > 0.0
+            && d2 <= FRAC_PI_4
+            && (1e-150..=1e150).contains(&ratio);
+        if !ok {
+            return None;
+        }
+        let lateral = beta != 0.0;
+        let (sn, cs) = sin_cos8::<F>([t_en, t_ex, phi, beta, t_max, 0.0, 0.0, 0.0]);
+        let (sin_en, cos_en, sin_ex, cos_ex) = (sn[0], cs[0], sn[1], cs[1]);
+        let (sin_phi, cos_phi) = (sn[2], cs[2]);
+        let tan_phi = sin_phi / cos_phi;
+        let f = match (o.shear_displacement, s >= 0.0) {
+            (ShearDisplacement::Printed, true) => 1.0 - s,
+            (ShearDisplacement::Printed, false) => 1.0 / (1.0 + s),
+            (ShearDisplacement::SlipFactor, _) => s,
+        };
+        let fy = if s >= 0.0 { 1.0 - s } else { 1.0 / (1.0 + s) };
+        let pre = Pre {
+            d1,
+            d2,
+            sin_en,
+            cos_en,
+            sin_ex,
+            cos_ex,
+            span: t_en - t_ex,
+            dsin: sin_en - sin_ex,
+            f,
+            w_r,
+            neg_inv_kx: -1.0 / k_x,
+            neg_inv_ky: -1.0 / k_y,
+            cy: if lateral {
+                w_r * fy * (sn[3] / cs[3])
+            } else {
+                0.0
+            },
+            n,
+            ratio,
+            pressure: c * k_c + rho * g * w_w * k_p,
+            c,
+            tan_phi,
+        };
+        let sums = if lateral {
+            node_sums::<F, true>(&pre, &m.blocks)
+        } else {
+            node_sums::<F, false>(&pre, &m.blocks)
+        };
+        let area = w_w * w_r;
+        let normal = area * (d1 + d2) * sums[0];
+        let shear_x = area * (d1 * sums[1] + d2 * sums[2]);
+        let shear_y = area * (d1 * sums[3] + d2 * sums[4]);
+
+        // Eqs. 13–15 as in `wheel_forces`, tan(φ/2 + π/4) = (1 + sin φ)/cos φ.
+        let kp = (1.0 + sin_phi) / cos_phi;
+        let kp2 = kp * kp;
+        let half_cos_bg = if o.grouser_angle == 0.0 {
+            0.5
+        } else {
+            0.5 * o.grouser_angle.cos()
+        };
+        let mut per = rho * g * h_g * h_g * kp2 * half_cos_bg + q * h_g * kp2;
+        if o.grouser_cohesion {
+            per += c * h_g * kp * 2.0;
+        }
+        let contact = (t_en.abs() + t_ex.abs()) * n_g / (2.0 * PI);
+        let chi = match o.grouser_count {
+            GrouserCount::Ceil => contact.ceil(),
+            GrouserCount::Fractional => contact,
+        };
+        let proj = match o.projection {
+            Projection::None => 1.0,
+            Projection::SinThetaMax => sn[4],
+        };
+        let wf = WheelForces {
+            normal,
+            shear_x,
+            shear_y,
+            grouser: w_w * per * chi,
+            theta_max: t_max,
+            n,
+            chi,
+        };
+        Some((wf, proj))
+    }
+
+    /// The AVX2+FMA copy.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn forces_avx2(m: &PaperModel, x: &[f64]) -> Option<(WheelForces<f64>, f64)> {
+        forces::<true>(m, x)
+    }
+
+    /// Per-wheel forces and projection factor, or `None` where this path does not apply.
+    pub fn wheel_forces(m: &PaperModel, x: &[f64]) -> Option<(WheelForces<f64>, f64)> {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                // SAFETY: the CPU supports AVX2 and FMA (checked just above).
+                return unsafe { forces_avx2(m, x) };
+            }
+        }
+        forces::<false>(m, x)
+    }
+
+    #[cfg(test)]
+    pub(super) mod kernels {
+        //! The kernels at both settings of `F`, for the tests.
+        pub fn exp(x: f64, fused: bool) -> f64 {
+            if fused {
+                super::exp::<true>(x)
+            } else {
+                super::exp::<false>(x)
+            }
+        }
+        pub fn ln(x: f64, fused: bool) -> f64 {
+            if fused {
+                super::ln::<true>(x)
+            } else {
+                super::ln::<false>(x)
+            }
+        }
+        pub fn sin_cos(x: f64, fused: bool) -> (f64, f64) {
+            if fused {
+                super::sin_cos::<true>(x)
+            } else {
+                super::sin_cos::<false>(x)
+            }
+        }
+        pub fn sin_vers(x: f64, fused: bool) -> (f64, f64) {
+            if fused {
+                super::sin_vers::<true>(x)
+            } else {
+                super::sin_vers::<false>(x)
+            }
+        }
     }
 }
 
@@ -647,6 +1140,206 @@ mod tests {
         let f = o[out::F_N] - o[out::F_TX] + o[out::F_G];
         assert!((o[out::P] - f / (2.0 * 2.28)).abs() < 1e-15);
         assert_eq!(o[out::CHI], 1.0);
+    }
+
+    /// Deterministic spread of points across and beyond the bundled studies' ranges, both
+    /// signs of s, β = 0 and β ≠ 0, steep and shallow entry angles.
+    fn spread(count: usize) -> Vec<Vec<f64>> {
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut pts = Vec::with_capacity(count);
+        while pts.len() < count {
+            let mut x = REFERENCE.to_vec();
+            let mut uni = |k: usize, lo: f64, hi: f64| x[k] = lo + (hi - lo) * next();
+            uni(idx::W_W, 0.004, 0.2);
+            uni(idx::H_G, 0.0, 0.03);
+            uni(idx::W_R, 0.05, 0.5);
+            uni(idx::M, 0.5, 50.0);
+            uni(idx::THETA_EN, 0.02, 1.2);
+            uni(idx::K_X, 0.002, 0.1);
+            uni(idx::A1, 0.1, 0.6);
+            uni(idx::PHI, 0.2, 1.2);
+            uni(idx::S, -0.9, 0.95);
+            uni(idx::A2, 0.0, 0.4);
+            uni(idx::Q, 0.0, 100.0);
+            uni(idx::C, 0.0, 2000.0);
+            uni(idx::RHO, 1000.0, 2000.0);
+            uni(idx::K_P, 50.0, 2000.0);
+            uni(idx::K_C, 0.0, 2000.0);
+            uni(idx::K_Y, 0.002, 0.1);
+            uni(idx::N0, 0.3, 2.5);
+            uni(idx::N1, -0.2, 0.5);
+            let mut x2 = x.clone();
+            x2[idx::N_G] = (4.0 + 40.0 * next()).floor();
+            x2[idx::THETA_EX] = -0.5 * x2[idx::THETA_EN] * next();
+            x2[idx::BETA] = if next() < 0.3 {
+                0.0
+            } else {
+                -0.6 + 1.2 * next()
+            };
+            let m = PaperModel::new(PaperOptions::default());
+            if m.check_domain(&x2).is_ok() {
+                pts.push(x2);
+            }
+        }
+        pts
+    }
+
+    #[test]
+    fn fast_path_agrees_with_generic_path() {
+        // The fast f64 path and the generic path (the one AD differentiates) compute the
+        // same function: every force, θ_max, n, χ and the projection to 1e-12 relative, and
+        // p, v, F_x to 1e-12 relative to the size of their terms (they are differences).
+        let pts = spread(20_000);
+        let variants = [
+            PaperOptions::literal(),
+            PaperOptions::best_supported(),
+            PaperOptions {
+                grouser_count: GrouserCount::Fractional,
+                wheels: 4,
+                weights: Weights {
+                    normal: 2.1,
+                    shear: 0.3,
+                    grouser: 2.8,
+                },
+                grouser_angle: 0.2,
+                time: 1.7,
+                ..PaperOptions::best_supported()
+            },
+            PaperOptions {
+                nodes: 7,
+                ..PaperOptions::literal()
+            },
+            PaperOptions {
+                nodes: 32,
+                ..PaperOptions::literal()
+            },
+        ];
+        let close =
+            |a: f64, b: f64, scale: f64| (a - b).abs() <= 1e-12 * scale.max(a.abs()).max(b.abs());
+        let mut worst = 0.0f64;
+        for opts in variants {
+            let m = PaperModel::new(opts.clone());
+            let mut fast_used = 0;
+            let (mut of, mut og) = (vec![0.0; OUTPUTS.len()], vec![0.0; OUTPUTS.len()]);
+            for x in &pts {
+                let (g, gp) = m.wheel_forces_generic(x);
+                if let Some((f, fp)) = m.wheel_forces_fast(x) {
+                    fast_used += 1;
+                    for (a, b) in [
+                        (f.normal, g.normal),
+                        (f.shear_x, g.shear_x),
+                        (f.shear_y, g.shear_y),
+                        (f.grouser, g.grouser),
+                        (f.theta_max, g.theta_max),
+                        (f.n, g.n),
+                        (f.chi, g.chi),
+                        (fp, gp),
+                    ] {
+                        if b != 0.0 {
+                            worst = worst.max(((a - b) / b).abs());
+                        }
+                        assert!(close(a, b, 0.0), "{a} vs {b} at {x:?} ({opts:?})");
+                    }
+                }
+                let rf = m.evaluate(x, &mut of);
+                let rg = m.evaluate_generic(x, &mut og);
+                assert_eq!(rf.is_ok(), rg.is_ok(), "{rf:?} vs {rg:?} at {x:?}");
+                if let (Err(a), Err(b)) = (&rf, &rg) {
+                    assert_eq!(a, b);
+                    continue;
+                }
+                let terms = (og[out::F_N].abs() + og[out::F_TX].abs() + og[out::F_G].abs())
+                    * f64::from(opts.wheels);
+                let scale_x = terms;
+                let scale_p = terms * 0.5 * opts.time * opts.time / x[idx::M];
+                let scale_v = terms * opts.time / x[idx::M];
+                for k in 0..OUTPUTS.len() {
+                    let scale = match k {
+                        out::P => scale_p,
+                        out::V => scale_v,
+                        out::F_X => scale_x,
+                        _ => 0.0,
+                    };
+                    assert!(
+                        close(of[k], og[k], scale),
+                        "output {k}: {} vs {} at {x:?}",
+                        of[k],
+                        og[k]
+                    );
+                }
+            }
+            assert!(
+                fast_used * 10 >= pts.len() * 9,
+                "fast path used for only {fast_used} of {} points",
+                pts.len()
+            );
+        }
+        eprintln!("fast vs generic: worst relative difference {worst:e}");
+    }
+
+    #[test]
+    fn fast_kernels_are_accurate() {
+        use super::fast::kernels;
+        let rel = |a: f64, b: f64| {
+            if b == 0.0 {
+                a.abs()
+            } else {
+                ((a - b) / b).abs()
+            }
+        };
+        for fused in [false, true] {
+            let mut x = -745.0;
+            while x < 709.7 {
+                assert!(rel(kernels::exp(x, fused), x.exp()) < 4e-16, "exp({x})");
+                x += 0.0137;
+            }
+            assert_eq!(kernels::exp(710.0, fused), f64::INFINITY);
+            assert_eq!(kernels::exp(-800.0, fused), 0.0);
+            assert!(kernels::exp(f64::NAN, fused).is_nan());
+            assert!(rel(kernels::exp(-740.0, fused), (-740.0f64).exp()) < 1e-3); // subnormal
+            for e in -1074..1024 {
+                for m in [1.0, 1.1, 1.3, 1.4142, 1.5, 1.9] {
+                    let x = m * 2f64.powi(e);
+                    if x.is_finite() && x > 0.0 {
+                        let (a, b) = (kernels::ln(x, fused), x.ln());
+                        assert!(
+                            (a - b).abs() <= 3e-16 * b.abs().max(1.0),
+                            "ln({x}): {a} vs {b}"
+                        );
+                    }
+                }
+            }
+            let mut x = -20.0;
+            while x < 20.0 {
+                let (s, c) = kernels::sin_cos(x, fused);
+                assert!(
+                    (s - x.sin()).abs() < 3e-16 && (c - x.cos()).abs() < 3e-16,
+                    "sin_cos({x})"
+                );
+                x += 0.00731;
+            }
+            // relative accuracy next to the zeros used by the model (cos near π/2)
+            for x in [1.5707, 1.570796, 1.5707963, -1.5707963] {
+                let (_, c) = kernels::sin_cos(x, fused);
+                assert!(rel(c, x.cos()) < 1e-15, "cos({x})");
+            }
+            let mut r = 1e-9;
+            while r <= FRAC_PI_4 {
+                let (s, v) = kernels::sin_vers(r, fused);
+                let vers = 2.0 * (0.5 * r).sin().powi(2);
+                assert!(
+                    rel(s, r.sin()) < 3e-16 && rel(v, vers) < 5e-16,
+                    "sin_vers({r})"
+                );
+                r *= 1.01;
+            }
+        }
     }
 
     #[test]

@@ -278,3 +278,61 @@ pub fn render_rankings(res: &GlobalResults, output: &str) -> String {
     }
     s
 }
+
+/// Outputs of an external model: a Parquet file with a `sample` column (integer, each
+/// design row exactly once) and one numeric column per output (null or NaN = failed).
+/// Returns the output names and the columns ordered by sample.
+pub fn read_external_outputs(path: &Path, rows: usize) -> io::Result<(Vec<String>, Vec<Vec<f64>>)> {
+    let df = read(path)?;
+    let bad = |m: String| {
+        io::Error::new(
+            io::ErrorKind::InvalidData,
+            format!("{}: {m}", path.display()),
+        )
+    };
+    let sample = df
+        .column("sample")
+        .map_err(|_| bad("no `sample` column: add the design's sample index to every row".into()))?
+        .cast(&DataType::UInt64)
+        .map_err(pl)?;
+    let sample = sample.u64().map_err(pl)?;
+    if df.height() != rows {
+        return Err(bad(format!(
+            "{} rows, but the design has {rows}: give one row per design sample",
+            df.height()
+        )));
+    }
+    let mut order = vec![usize::MAX; rows];
+    for (pos, s) in sample.iter().enumerate() {
+        let s = s.ok_or_else(|| bad(format!("row {pos} has no sample index")))? as usize;
+        if s >= rows || order[s] != usize::MAX {
+            return Err(bad(format!(
+                "sample {s} is out of range or repeated: each of 0..{rows} must appear once"
+            )));
+        }
+        order[s] = pos;
+    }
+    let mut names = Vec::new();
+    let mut cols = Vec::new();
+    for c in df.columns() {
+        if c.name().as_str() == "sample" {
+            continue;
+        }
+        if !c.dtype().is_primitive_numeric() {
+            continue;
+        }
+        let f = c.cast(&DataType::Float64).map_err(pl)?;
+        let v: Vec<f64> = f
+            .f64()
+            .map_err(pl)?
+            .iter()
+            .map(|x| x.unwrap_or(f64::NAN))
+            .collect();
+        names.push(c.name().to_string());
+        cols.push(order.iter().map(|&p| v[p]).collect());
+    }
+    if names.is_empty() {
+        return Err(bad("no numeric output columns besides `sample`".into()));
+    }
+    Ok((names, cols))
+}

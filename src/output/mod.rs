@@ -426,3 +426,15 @@ pub fn count_failures(dir: &Path, chunks: std::ops::Range<u64>) -> io::Result<u6
     }
     Ok(n)
 }
+
+/// Write a design file (parameters per row, no outputs) with the study's metadata.
+pub fn write_design(
+    path: &Path,
+    study: &Study,
+    model: &dyn Model,
+    ch: &ChunkResult,
+) -> io::Result<()> {
+    let mut df = chunk_frame(study, model, ch)?;
+    let md = study_metadata(study, model, ch.status.len() as u64);
+    write_atomic(path, &mut df, Some(md))
+}

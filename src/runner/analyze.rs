@@ -195,9 +195,14 @@ fn germ(dist: &Distribution) -> Option<pce::Germ> {
 
 /// Run the analyses `study` asks for. `local` is the local analysis at the base point, when
 /// one was computed.
+///
+/// `model` is `None` for outputs produced by an external model (`grouser analyze`): then the
+/// measures that need the model (DGSM from gradients, the local derivatives in the
+/// rankings) are skipped. `output_names` name the columns of `ev.outputs`.
 pub fn analyze(
     study: &Study,
-    model: &dyn Model,
+    model: Option<&dyn Model>,
+    output_names: &[String],
     ev: &Evaluated,
     local: Option<&LocalResult>,
 ) -> GlobalResults {
@@ -207,11 +212,7 @@ pub fn analyze(
         .iter()
         .map(|i| study.registry.specs[i.param].key)
         .collect();
-    let outs: Vec<&str> = study
-        .outputs
-        .iter()
-        .map(|&k| model.outputs()[k].key)
-        .collect();
+    let outs: Vec<&str> = output_names.iter().map(|s| s.as_str()).collect();
     let d = names.len();
     let n_rows = ev.valid.len();
     let seed = study.seed;
@@ -414,7 +415,7 @@ pub fn analyze(
 
     // DGSM and active subspaces from exact gradients (no extra model runs for the model,
     // central differences through derived expressions).
-    if study.analyses.dgsm && !used.is_empty() {
+    if let (true, false, Some(model)) = (study.analyses.dgsm, used.is_empty(), model) {
         let mut grads: Vec<Vec<f64>> = vec![Vec::with_capacity(used.len() * d); outs.len()];
         let mut gvalid = Vec::with_capacity(used.len());
         let mut x = vec![0.0; study.registry.len()];
@@ -560,9 +561,10 @@ pub fn analyze(
 
     // Local versus global rankings.
     let computed;
-    let local = match local {
-        Some(l) => Some(l),
-        None => {
+    let local = match (local, model) {
+        (Some(l), _) => Some(l),
+        (None, None) => None,
+        (None, Some(model)) => {
             computed = local_analysis(
                 model,
                 &study.base.values,
@@ -576,10 +578,9 @@ pub fn analyze(
             computed.as_ref()
         }
     };
-    for (o, &ko) in study.outputs.iter().enumerate() {
-        let name = outs[o];
+    for (o, &name) in outs.iter().enumerate() {
         let mut measures: Vec<(String, Vec<f64>)> = Vec::new();
-        if let Some(l) = local {
+        if let (Some(l), Some(&ko)) = (local, study.outputs.get(o)) {
             let der: Vec<f64> = study
                 .inputs
                 .iter()

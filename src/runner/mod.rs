@@ -267,3 +267,47 @@ mod tests {
         }
     }
 }
+
+/// The design rows `rows` mapped to parameter values, without evaluating a model (for
+/// `grouser sample`, so that an external model can evaluate them). Rows whose derived
+/// parameters fail get the `derived_error` status.
+pub fn sample_chunk(
+    study: &Study,
+    design: &dyn Design,
+    index: u64,
+    rows: Range<u64>,
+) -> ChunkResult {
+    let np = study.registry.len();
+    let len = (rows.end - rows.start) as usize;
+    let mut res = ChunkResult {
+        index,
+        rows: rows.clone(),
+        block: Vec::with_capacity(len),
+        params: vec![Vec::with_capacity(len); np],
+        outputs: Vec::new(),
+        status: Vec::with_capacity(len),
+        reason: Vec::with_capacity(len),
+        trajectory: Vec::new(),
+    };
+    let mut u = vec![0.0; design.dim()];
+    let mut x = vec![0.0; np];
+    for i in rows {
+        design.point(i, &mut u);
+        res.block.push(design.block(i).label());
+        let r = study.point(&u, &mut x);
+        for (col, v) in res.params.iter_mut().zip(&x) {
+            col.push(*v);
+        }
+        match r {
+            Ok(()) => {
+                res.status.push(STATUS_OK);
+                res.reason.push(None);
+            }
+            Err(e) => {
+                res.status.push(STATUS_DERIVED);
+                res.reason.push(Some(e));
+            }
+        }
+    }
+    res
+}

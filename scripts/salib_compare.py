@@ -1,0 +1,111 @@
+#!/usr/bin/env python3
+"""Compare grouser's Sobol' indices with SALib's on the same design and outputs.
+
+Bring-your-own-model path, end to end: `grouser sample` writes a Saltelli design for the
+Ishigami function, this script evaluates the function in NumPy (the "external model"),
+`grouser analyze` computes the indices, and SALib 1.6 `sobol.analyze` computes them from
+the same rows. The point estimates of S1 (Saltelli 2010), ST (Jansen) and S2 (Saltelli
+2002) must agree to 1e-10 (bootstrap intervals differ by construction: different random
+streams).
+
+Usage: salib_compare.py [GROUSER_BIN]   (default: target/release/grouser)
+Run with the venv from scripts/pyenv.sh. Exits non-zero on any disagreement.
+"""
+import math
+import os
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+import pandas as pd
+from SALib.analyze import sobol as salib_sobol
+
+TOL = 1e-10
+root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+grouser = sys.argv[1] if len(sys.argv) > 1 else os.path.join(root, "target", "release", "grouser")
+
+STUDY = """
+[study]
+name = "salib-compare"
+seed = 7
+
+[model]
+name = "ishigami"
+
+[base]
+values = { x1 = 0.0, x2 = 0.0, x3 = 0.0 }
+
+[vary]
+x1 = { dist = "uniform", low = -3.141592653589793, high = 3.141592653589793 }
+x2 = { dist = "uniform", low = -3.141592653589793, high = 3.141592653589793 }
+x3 = { dist = "uniform", low = -3.141592653589793, high = 3.141592653589793 }
+
+[design]
+kind = "saltelli"
+n = 1024
+second_order = true
+
+[analysis]
+sobol = { bootstrap = 0 }
+"""
+
+
+def run(*args):
+    r = subprocess.run([grouser, *args], capture_output=True, text=True)
+    if r.returncode != 0:
+        sys.exit(f"grouser {' '.join(args)} failed ({r.returncode}):\n{r.stderr}")
+    return r
+
+
+def main():
+    with tempfile.TemporaryDirectory() as tmp:
+        study = os.path.join(tmp, "study.toml")
+        with open(study, "w") as f:
+            f.write(STUDY)
+        design_file = os.path.join(tmp, "design.parquet")
+        run("sample", study, "--out", design_file)
+        design = pd.read_parquet(design_file)
+        x = design[["x1", "x2", "x3"]].to_numpy()
+        y = np.sin(x[:, 0]) + 7.0 * np.sin(x[:, 1]) ** 2 + 0.1 * x[:, 2] ** 4 * np.sin(x[:, 0])
+        outputs = pd.DataFrame({"sample": design["sample"].to_numpy(), "y": y})
+        # shuffle the rows: grouser must order them by `sample`, not by position
+        outputs = outputs.sample(frac=1.0, random_state=1)
+        out_file = os.path.join(tmp, "outputs.parquet")
+        outputs.to_parquet(out_file, index=False)
+        out_dir = os.path.join(tmp, "out")
+        run("analyze", study, "--outputs", out_file, "--design", design_file, "--out", out_dir)
+        g = pd.read_parquet(os.path.join(out_dir, "sobol.parquet"))
+
+        problem = {"num_vars": 3, "names": ["x1", "x2", "x3"], "bounds": [[-math.pi, math.pi]] * 3}
+        si = salib_sobol.analyze(problem, y, calc_second_order=True, num_resamples=10, seed=1,
+                                 print_to_console=False)
+        worst = 0.0
+        failures = []
+
+        def check(label, ours, theirs):
+            nonlocal worst
+            err = abs(ours - theirs)
+            worst = max(worst, err)
+            if not err <= TOL:
+                failures.append(f"{label}: grouser {ours!r} vs SALib {theirs!r} (|diff| {err:.3e})")
+
+        for i, p in enumerate(problem["names"]):
+            s1 = g.query("parameter == @p and index == 'S1' and method == 'saltelli-2010'")["estimate"].item()
+            st = g.query("parameter == @p and index == 'ST' and method == 'jansen-1999'")["estimate"].item()
+            check(f"S1[{p}]", s1, si["S1"][i])
+            check(f"ST[{p}]", st, si["ST"][i])
+        for i in range(3):
+            for j in range(i + 1, 3):
+                pair = f"x{i + 1}:x{j + 1}"
+                s2 = g.query("parameter == @pair and index == 'S2'")["estimate"].item()
+                check(f"S2[{pair}]", s2, si["S2"][i][j])
+        if failures:
+            print("grouser and SALib disagree:\n  " + "\n  ".join(failures))
+            sys.exit(1)
+        print(f"grouser and SALib agree on S1, ST and S2 of Ishigami (N = 1024, 8192 rows): "
+              f"largest |difference| {worst:.2e} <= {TOL:g}")
+
+
+if __name__ == "__main__":
+    main()
