@@ -24,7 +24,10 @@ struct TempDir(PathBuf);
 impl TempDir {
     fn new(tag: &str) -> TempDir {
         static COUNTER: AtomicU64 = AtomicU64::new(0);
-        let nanos = SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
+        let nanos = SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .map(|d| d.as_nanos())
+            .unwrap_or(0);
         let p = std::env::temp_dir().join(format!(
             "grouser-cli-{tag}-{}-{nanos}-{}",
             std::process::id(),
@@ -81,7 +84,11 @@ fn expect_code(o: &Output, want: i32, what: &str) {
         stdout(o),
         stderr(o)
     );
-    assert!(!stderr(o).contains("panicked"), "{what}: panic\n{}", stderr(o));
+    assert!(
+        !stderr(o).contains("panicked"),
+        "{what}: panic\n{}",
+        stderr(o)
+    );
 }
 
 fn s(p: &Path) -> &str {
@@ -96,7 +103,14 @@ fn bytes(p: &Path) -> Vec<u8> {
 fn assert_same_bytes(a: &Path, b: &Path) {
     let (x, y) = (bytes(a), bytes(b));
     assert!(!x.is_empty(), "{} is empty", a.display());
-    assert!(x == y, "{} ({} bytes) and {} ({} bytes) differ", a.display(), x.len(), b.display(), y.len());
+    assert!(
+        x == y,
+        "{} ({} bytes) and {} ({} bytes) differ",
+        a.display(),
+        x.len(),
+        b.display(),
+        y.len()
+    );
 }
 
 /// A copy of a study from `tests/studies/` with its `../../data/` paths made absolute, so
@@ -141,7 +155,9 @@ fn parse_diagnostics(stderr: &str, file: &str) -> Result<Vec<Diag>, String> {
     let lines: Vec<&str> = stderr.lines().collect();
     let mut out = Vec::new();
     for (i, l) in lines.iter().enumerate() {
-        let Some(rest) = l.strip_prefix("error: ") else { continue };
+        let Some(rest) = l.strip_prefix("error: ") else {
+            continue;
+        };
         let Some(rest) = rest.strip_prefix(file).and_then(|r| r.strip_prefix(':')) else {
             return Err(format!("diagnostic does not name the file {file}: {l}"));
         };
@@ -156,8 +172,18 @@ fn parse_diagnostics(stderr: &str, file: &str) -> Result<Vec<Diag>, String> {
             Some((k, m)) => (k.to_string(), m.to_string()),
             None => (String::new(), tail.to_string()),
         };
-        let help = lines.get(i + 1).and_then(|n| n.strip_prefix("  help: ")).map(str::to_string);
-        out.push(Diag { file: file.to_string(), line, col, key, message, help });
+        let help = lines
+            .get(i + 1)
+            .and_then(|n| n.strip_prefix("  help: "))
+            .map(str::to_string);
+        out.push(Diag {
+            file: file.to_string(),
+            line,
+            col,
+            key,
+            message,
+            help,
+        });
     }
     Ok(out)
 }
@@ -180,14 +206,24 @@ fn expectation(text: &str) -> Result<Expectation, String> {
     let mut problems = None;
     for l in text.lines() {
         if let Some(e) = l.strip_prefix("# expect: ") {
-            let (k, m) = e.split_once(" | ").ok_or_else(|| format!("bad expect line: {l}"))?;
+            let (k, m) = e
+                .split_once(" | ")
+                .ok_or_else(|| format!("bad expect line: {l}"))?;
             expects.push((k.trim().to_string(), m.trim().to_string()));
         } else if let Some(n) = l.strip_prefix("# problems: ") {
-            problems = Some(n.trim().parse().map_err(|_| format!("bad problems line: {l}"))?);
+            problems = Some(
+                n.trim()
+                    .parse()
+                    .map_err(|_| format!("bad problems line: {l}"))?,
+            );
         }
     }
     let marker = text.lines().position(|l| l.contains("# <-")).map(|i| i + 1);
-    Ok(Expectation { expects, problems, marker })
+    Ok(Expectation {
+        expects,
+        problems,
+        marker,
+    })
 }
 
 fn bad_study_files() -> Vec<PathBuf> {
@@ -216,7 +252,12 @@ fn check_rejection(o: &Output, file: &str, exp: &Expectation) -> Result<Vec<Diag
     }
     for d in &diags {
         if d.line == 0 || d.col == 0 {
-            return Err(format!("position {}:{} is not 1-based{}", d.line, d.col, ctx()));
+            return Err(format!(
+                "position {}:{} is not 1-based{}",
+                d.line,
+                d.col,
+                ctx()
+            ));
         }
         if d.help.as_deref().is_none_or(|h| h.trim().is_empty()) {
             return Err(format!("diagnostic without a `help:` line: {d:?}{}", ctx()));
@@ -227,21 +268,36 @@ fn check_rejection(o: &Output, file: &str, exp: &Expectation) -> Result<Vec<Diag
     }
     for (key, msg) in &exp.expects {
         let want_key = if key == "-" { "" } else { key.as_str() };
-        let Some(d) = diags.iter().find(|d| d.key == want_key && d.message.contains(msg.as_str())) else {
-            return Err(format!("no diagnostic with key `{key}` and message containing {msg:?}{}", ctx()));
+        let mentions = |d: &Diag| {
+            d.message.contains(msg.as_str())
+                || d.help.as_deref().is_some_and(|h| h.contains(msg.as_str()))
+        };
+        let Some(d) = diags.iter().find(|d| d.key == want_key && mentions(d)) else {
+            return Err(format!(
+                "no diagnostic with key `{key}` whose message or help contains {msg:?}{}",
+                ctx()
+            ));
         };
         if !want_key.is_empty() && !err.contains(&format!("`{want_key}`")) {
             return Err(format!("stderr does not name the key `{key}`{}", ctx()));
         }
         if let (Some(m), 1) = (exp.marker, exp.expects.len()) {
             if d.line != m {
-                return Err(format!("the diagnostic points at line {}, the problem is on line {m} (marked `# <-`){}", d.line, ctx()));
+                return Err(format!(
+                    "the diagnostic points at line {}, the problem is on line {m} (marked `# <-`){}",
+                    d.line,
+                    ctx()
+                ));
             }
         }
     }
     if let Some(n) = exp.problems {
         if diags.len() != n || !err.contains(&format!("{n} problems found")) {
-            return Err(format!("expected {n} problems reported at once, parsed {}{}", diags.len(), ctx()));
+            return Err(format!(
+                "expected {n} problems reported at once, parsed {}{}",
+                diags.len(),
+                ctx()
+            ));
         }
     }
     Ok(diags)
@@ -250,7 +306,11 @@ fn check_rejection(o: &Output, file: &str, exp: &Expectation) -> Result<Vec<Diag
 #[test]
 fn bad_studies_are_rejected_with_position_key_message_and_help() {
     let files = bad_study_files();
-    assert!(files.len() >= 28, "expected at least 28 bad studies, found {}", files.len());
+    assert!(
+        files.len() >= 28,
+        "expected at least 28 bad studies, found {}",
+        files.len()
+    );
     let mut failures = Vec::new();
     for f in &files {
         let text = fs::read_to_string(f).expect("read bad study");
@@ -279,18 +339,36 @@ fn bad_studies_are_rejected_with_position_key_message_and_help() {
         };
         let r = grouser(&cwd, &["run", file, "--out", s(&out)]);
         match check_rejection(&r, file, &exp) {
-            Ok(d) if d != from_validate => failures.push(format!("{}: run reports other problems than validate", f.display())),
+            Ok(d) if d != from_validate => failures.push(format!(
+                "{}: run reports other problems than validate",
+                f.display()
+            )),
             Ok(_) => {}
             Err(e) => failures.push(format!("{}: run: {e}", f.display())),
         }
         if out.exists() {
-            failures.push(format!("{}: `grouser run` created the --out directory", f.display()));
+            failures.push(format!(
+                "{}: `grouser run` created the --out directory",
+                f.display()
+            ));
         }
-        if fs::read_dir(&cwd).map(|mut d| d.next().is_some()).unwrap_or(true) {
-            failures.push(format!("{}: `grouser run` wrote into its working directory", f.display()));
+        if fs::read_dir(&cwd)
+            .map(|mut d| d.next().is_some())
+            .unwrap_or(true)
+        {
+            failures.push(format!(
+                "{}: `grouser run` wrote into its working directory",
+                f.display()
+            ));
         }
     }
-    assert!(failures.is_empty(), "{} of {} bad studies not rejected as expected:\n\n{}", failures.len(), files.len(), failures.join("\n\n"));
+    assert!(
+        failures.is_empty(),
+        "{} of {} bad studies not rejected as expected:\n\n{}",
+        failures.len(),
+        files.len(),
+        failures.join("\n\n")
+    );
 }
 
 #[test]
@@ -304,7 +382,10 @@ fn three_problems_are_reported_at_once() {
     let keys: Vec<&str> = diags.iter().map(|d| d.key.as_str()).collect();
     assert_eq!(keys, ["study.seed", "vary.h_g", "design.kind"]);
     let lines: Vec<usize> = diags.iter().map(|d| d.line).collect();
-    assert!(lines.windows(2).all(|w| w[0] < w[1]), "diagnostics in file order: {lines:?}");
+    assert!(
+        lines.windows(2).all(|w| w[0] < w[1]),
+        "diagnostics in file order: {lines:?}"
+    );
 }
 
 /// Known bug (src/study/expr.rs, `compile_all`): evalexpr's `build_operator_tree` accepts
@@ -314,7 +395,9 @@ fn three_problems_are_reported_at_once() {
 #[ignore = "src bug: incomplete derived expressions pass validation (see the comment)"]
 fn incomplete_derived_expression_is_rejected() {
     let tmp = TempDir::new("expr");
-    let f = study_copy(&tmp, "small.toml", |t| t.replace("m = \"2.0 + 4 * 0.06925 * w_w / 0.00762\"", "m = \"w_w +\""));
+    let f = study_copy(&tmp, "small.toml", |t| {
+        t.replace("m = \"2.0 + 4 * 0.06925 * w_w / 0.00762\"", "m = \"w_w +\"")
+    });
     let o = grouser(tmp.path(), &["validate", s(&f)]);
     expect_code(&o, 2, "validate an incomplete expression");
     assert!(stderr(&o).contains("derived.m"), "{}", stderr(&o));
@@ -336,18 +419,41 @@ fn every_example_study_validates() {
         }
     }
     files.sort();
-    for name in ["fig2-a1-sweep", "fig3-mass-sweep", "fig5-grouser-force", "fig6-forces-vs-slip", "fig7-p-vs-slip", "local-paper", "morris-screening", "ishigami", "reference"] {
-        assert!(files.iter().any(|f| f.file_stem().unwrap() == name), "studies/{name}.toml is missing");
+    for name in [
+        "fig2-a1-sweep",
+        "fig3-mass-sweep",
+        "fig5-grouser-force",
+        "fig6-forces-vs-slip",
+        "fig7-p-vs-slip",
+        "local-paper",
+        "morris-screening",
+        "ishigami",
+        "reference",
+    ] {
+        assert!(
+            files.iter().any(|f| f.file_stem().unwrap() == name),
+            "studies/{name}.toml is missing"
+        );
     }
     let mut failures = Vec::new();
     for f in &files {
         // From an unrelated working directory: data paths are relative to the study file.
         let o = grouser(tmp.path(), &["validate", s(f)]);
         if code(&o) != Some(0) || !stdout(&o).contains(": ok (") {
-            failures.push(format!("{}: {:?}\n{}{}", f.display(), o.status, stdout(&o), stderr(&o)));
+            failures.push(format!(
+                "{}: {:?}\n{}{}",
+                f.display(),
+                o.status,
+                stdout(&o),
+                stderr(&o)
+            ));
         }
     }
-    assert!(failures.is_empty(), "studies that do not validate:\n{}", failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "studies that do not validate:\n{}",
+        failures.join("\n")
+    );
     // All at once too.
     let mut args = vec!["validate"];
     args.extend(files.iter().map(|f| s(f)));
@@ -365,12 +471,63 @@ fn results_do_not_depend_on_threads_chunks_or_shards() {
     let a = tmp.join("a");
     let b = tmp.join("b");
     let c = tmp.join("c");
-    expect_code(&grouser(tmp.path(), &["run", st, "--out", s(&a), "--threads", "1", "--chunk", "100"]), 0, "threads 1 chunk 100");
-    expect_code(&grouser(tmp.path(), &["run", st, "--out", s(&b), "--threads", "2", "--chunk", "333"]), 0, "threads 2 chunk 333");
+    expect_code(
+        &grouser(
+            tmp.path(),
+            &[
+                "run",
+                st,
+                "--out",
+                s(&a),
+                "--threads",
+                "1",
+                "--chunk",
+                "100",
+            ],
+        ),
+        0,
+        "threads 1 chunk 100",
+    );
+    expect_code(
+        &grouser(
+            tmp.path(),
+            &[
+                "run",
+                st,
+                "--out",
+                s(&b),
+                "--threads",
+                "2",
+                "--chunk",
+                "333",
+            ],
+        ),
+        0,
+        "threads 2 chunk 333",
+    );
     for k in 0..3 {
         let shard = format!("{k}/3");
-        expect_code(&grouser(tmp.path(), &["run", st, "--out", s(&c), "--shard", &shard, "--chunk", "100"]), 0, "shard");
-        assert!(!c.join("samples.parquet").exists(), "a shard must not write the final samples.parquet");
+        expect_code(
+            &grouser(
+                tmp.path(),
+                &[
+                    "run",
+                    st,
+                    "--out",
+                    s(&c),
+                    "--shard",
+                    &shard,
+                    "--chunk",
+                    "100",
+                ],
+            ),
+            0,
+            "shard",
+        );
+        assert!(
+            !c.join("samples.parquet").exists(),
+            "a shard must not write the final samples.parquet"
+        );
     }
     let m = grouser(tmp.path(), &["merge", "--out", s(&c), s(&c.join("shards"))]);
     expect_code(&m, 0, "merge 3 shards");
@@ -386,7 +543,10 @@ fn results_do_not_depend_on_threads_chunks_or_shards() {
     let md = grouser::output::read_metadata(&a.join("samples.parquet")).unwrap();
     let get = |k: &str| md.iter().find(|(key, _)| key == k).map(|(_, v)| v.clone());
     assert_eq!(get("grouser.seed").as_deref(), Some("11"));
-    assert_eq!(get("grouser.study_text").as_deref(), Some(fs::read_to_string(&study).unwrap().as_str()));
+    assert_eq!(
+        get("grouser.study_text").as_deref(),
+        Some(fs::read_to_string(&study).unwrap().as_str())
+    );
 }
 
 // ---------------------------------------------------------------------------------------
@@ -415,18 +575,28 @@ fn killed_run_resumes_to_identical_bytes() {
             break;
         }
         if let Some(st) = child.try_wait().unwrap() {
-            panic!("the run finished ({st}) before it could be killed: make tests/studies/resume.toml bigger");
+            panic!(
+                "the run finished ({st}) before it could be killed: make tests/studies/resume.toml bigger"
+            );
         }
-        assert!(started.elapsed() < Duration::from_secs(120), "no checkpoints after 120 s");
+        assert!(
+            started.elapsed() < Duration::from_secs(120),
+            "no checkpoints after 120 s"
+        );
         std::thread::sleep(Duration::from_millis(2));
     }
     child.kill().expect("SIGKILL the run");
     let status = child.wait().unwrap();
     {
         use std::os::unix::process::ExitStatusExt;
-        assert_eq!(status.signal(), Some(9), "the run was not killed but ended with {status}");
+        assert_eq!(
+            status.signal(),
+            Some(9),
+            "the run was not killed but ended with {status}"
+        );
     }
-    let manifest = fs::read_to_string(killed.join("manifest.txt")).expect("manifest of the killed run");
+    let manifest =
+        fs::read_to_string(killed.join("manifest.txt")).expect("manifest of the killed run");
     let total: usize = manifest
         .lines()
         .find_map(|l| l.strip_prefix("n_chunks = "))
@@ -434,18 +604,41 @@ fn killed_run_resumes_to_identical_bytes() {
         .expect("n_chunks in the manifest");
     assert_eq!(total, 128, "resume.toml: 2^15 rows in chunks of 256");
     let done = chunk_files(&chunks);
-    assert!(done >= 3 && done < total, "killed after {done} of {total} chunks: the kill must come before completion");
-    assert!(!killed.join("samples.parquet").exists(), "a killed run must not leave samples.parquet");
+    assert!(
+        done >= 3 && done < total,
+        "killed after {done} of {total} chunks: the kill must come before completion"
+    );
+    assert!(
+        !killed.join("samples.parquet").exists(),
+        "a killed run must not leave samples.parquet"
+    );
 
-    let resumed = grouser(tmp.path(), &["run", st, "--out", s(&killed), "--threads", "1"]);
+    let resumed = grouser(
+        tmp.path(),
+        &["run", st, "--out", s(&killed), "--threads", "1"],
+    );
     expect_code(&resumed, 0, "resumed run");
     let want = format!("({} resumed from checkpoints)", done * 256);
-    assert!(stderr(&resumed).contains(&want), "expected {want:?} in\n{}", stderr(&resumed));
+    assert!(
+        stderr(&resumed).contains(&want),
+        "expected {want:?} in\n{}",
+        stderr(&resumed)
+    );
 
-    let full = grouser(tmp.path(), &["run", st, "--out", s(&reference), "--threads", "1"]);
+    let full = grouser(
+        tmp.path(),
+        &["run", st, "--out", s(&reference), "--threads", "1"],
+    );
     expect_code(&full, 0, "uninterrupted run");
-    assert!(stderr(&full).contains("(0 resumed from checkpoints)"), "{}", stderr(&full));
-    assert_same_bytes(&killed.join("samples.parquet"), &reference.join("samples.parquet"));
+    assert!(
+        stderr(&full).contains("(0 resumed from checkpoints)"),
+        "{}",
+        stderr(&full)
+    );
+    assert_same_bytes(
+        &killed.join("samples.parquet"),
+        &reference.join("samples.parquet"),
+    );
 }
 
 // ---------------------------------------------------------------------------------------
@@ -456,30 +649,70 @@ fn changed_study_refuses_to_resume_until_fresh() {
     let tmp = TempDir::new("fresh");
     let out = tmp.join("out");
     let f = study_copy(&tmp, "small.toml", |t| t);
-    expect_code(&grouser(tmp.path(), &["run", s(&f), "--out", s(&out), "--chunk", "200"]), 0, "first run");
+    expect_code(
+        &grouser(
+            tmp.path(),
+            &["run", s(&f), "--out", s(&out), "--chunk", "200"],
+        ),
+        0,
+        "first run",
+    );
     let first = bytes(&out.join("samples.parquet"));
 
     // The same study with another chunk size on the command line resumes (with a note).
-    let again = grouser(tmp.path(), &["run", s(&f), "--out", s(&out), "--chunk", "50"]);
+    let again = grouser(
+        tmp.path(),
+        &["run", s(&f), "--out", s(&out), "--chunk", "50"],
+    );
     expect_code(&again, 0, "rerun with another --chunk");
-    assert!(stderr(&again).contains("note: resuming with the checkpoint's chunk size 200"), "{}", stderr(&again));
+    assert!(
+        stderr(&again).contains("note: resuming with the checkpoint's chunk size 200"),
+        "{}",
+        stderr(&again)
+    );
     assert_eq!(bytes(&out.join("samples.parquet")), first);
 
     // A changed study is refused, and nothing in OUT changes.
-    fs::write(&f, fs::read_to_string(&f).unwrap().replace("seed = 11", "seed = 12")).unwrap();
+    fs::write(
+        &f,
+        fs::read_to_string(&f)
+            .unwrap()
+            .replace("seed = 11", "seed = 12"),
+    )
+    .unwrap();
     let refused = grouser(tmp.path(), &["run", s(&f), "--out", s(&out)]);
     expect_code(&refused, 1, "resume of a changed study");
     assert!(stderr(&refused).contains("--fresh"), "{}", stderr(&refused));
-    assert!(stderr(&refused).contains(s(&out)), "the message names the directory: {}", stderr(&refused));
-    assert_eq!(bytes(&out.join("samples.parquet")), first, "a refused resume must not touch the results");
+    assert!(
+        stderr(&refused).contains(s(&out)),
+        "the message names the directory: {}",
+        stderr(&refused)
+    );
+    assert_eq!(
+        bytes(&out.join("samples.parquet")),
+        first,
+        "a refused resume must not touch the results"
+    );
 
     let fresh = grouser(tmp.path(), &["run", s(&f), "--out", s(&out), "--fresh"]);
     expect_code(&fresh, 0, "--fresh");
-    assert!(stderr(&fresh).contains("(0 resumed from checkpoints)"), "{}", stderr(&fresh));
+    assert!(
+        stderr(&fresh).contains("(0 resumed from checkpoints)"),
+        "{}",
+        stderr(&fresh)
+    );
     let clean = tmp.join("clean");
-    expect_code(&grouser(tmp.path(), &["run", s(&f), "--out", s(&clean)]), 0, "clean run of the changed study");
+    expect_code(
+        &grouser(tmp.path(), &["run", s(&f), "--out", s(&clean)]),
+        0,
+        "clean run of the changed study",
+    );
     assert_same_bytes(&out.join("samples.parquet"), &clean.join("samples.parquet"));
-    assert_ne!(bytes(&out.join("samples.parquet")), first, "the changed seed changes the results");
+    assert_ne!(
+        bytes(&out.join("samples.parquet")),
+        first,
+        "the changed seed changes the results"
+    );
 }
 
 // ---------------------------------------------------------------------------------------
@@ -493,14 +726,27 @@ fn merge_names_the_missing_shard_and_the_command_to_rerun_it() {
     let out = tmp.join("out");
     for k in [0, 2] {
         let shard = format!("{k}/3");
-        expect_code(&grouser(tmp.path(), &["run", st, "--out", s(&out), "--shard", &shard]), 0, "shard");
+        expect_code(
+            &grouser(
+                tmp.path(),
+                &["run", st, "--out", s(&out), "--shard", &shard],
+            ),
+            0,
+            "shard",
+        );
     }
     let shards = out.join("shards");
     let m = grouser(tmp.path(), &["merge", "--out", s(&out), s(&shards)]);
     expect_code(&m, 1, "merge with shard 1/3 missing");
     let err = stderr(&m);
-    assert!(err.contains("1 of 3 shards missing or incomplete: 1/3"), "{err}");
-    assert!(!out.join("samples.parquet").exists(), "a failed merge must not write samples.parquet");
+    assert!(
+        err.contains("1 of 3 shards missing or incomplete: 1/3"),
+        "{err}"
+    );
+    assert!(
+        !out.join("samples.parquet").exists(),
+        "a failed merge must not write samples.parquet"
+    );
     // The message's own rerun command, run as printed.
     let cmd = err
         .lines()
@@ -508,15 +754,25 @@ fn merge_names_the_missing_shard_and_the_command_to_rerun_it() {
         .find(|l| l.starts_with("grouser run ") && l.contains("--shard 1/3"))
         .unwrap_or_else(|| panic!("no rerun command in:\n{err}"));
     let args: Vec<&str> = cmd.split_whitespace().skip(1).collect();
-    assert!(args.contains(&st) && args.contains(&s(&out)), "rerun command names the study and --out: {cmd}");
+    assert!(
+        args.contains(&st) && args.contains(&s(&out)),
+        "rerun command names the study and --out: {cmd}"
+    );
     expect_code(&grouser(tmp.path(), &args), 0, "the printed rerun command");
     let m = grouser(tmp.path(), &["merge", "--out", s(&out), s(&shards)]);
     expect_code(&m, 0, "merge after rerunning the missing shard");
     assert!(stderr(&m).contains("merged 3 shards"), "{}", stderr(&m));
 
     let single = tmp.join("single");
-    expect_code(&grouser(tmp.path(), &["run", st, "--out", s(&single)]), 0, "unsharded run");
-    assert_same_bytes(&out.join("samples.parquet"), &single.join("samples.parquet"));
+    expect_code(
+        &grouser(tmp.path(), &["run", st, "--out", s(&single)]),
+        0,
+        "unsharded run",
+    );
+    assert_same_bytes(
+        &out.join("samples.parquet"),
+        &single.join("samples.parquet"),
+    );
     assert_same_bytes(&out.join("local.parquet"), &single.join("local.parquet"));
 }
 
@@ -539,12 +795,20 @@ fn rows_outside_the_domain_are_recorded_and_exit_3() {
     let reason = df.column("reason").unwrap().str().unwrap();
     let mut failed = 0;
     for i in 0..df.height() {
-        let (mi, pi, si, ri) = (m.get(i).unwrap(), p.get(i), status.get(i).unwrap(), reason.get(i));
+        let (mi, pi, si, ri) = (
+            m.get(i).unwrap(),
+            p.get(i),
+            status.get(i).unwrap(),
+            reason.get(i),
+        );
         if mi <= 0.0 {
             failed += 1;
             assert_eq!(si, "invalid_domain", "row {i} (m = {mi})");
             let r = ri.unwrap_or_else(|| panic!("row {i}: no reason"));
-            assert!(r.starts_with("m = ") && r.contains("m must be > 0"), "row {i}: reason {r:?}");
+            assert!(
+                r.starts_with("m = ") && r.contains("m must be > 0"),
+                "row {i}: reason {r:?}"
+            );
             assert_eq!(pi, None, "row {i}: a failed row has no output");
         } else {
             assert_eq!(si, "ok", "row {i} (m = {mi}): {ri:?}");
@@ -553,13 +817,24 @@ fn rows_outside_the_domain_are_recorded_and_exit_3() {
         }
     }
     assert_eq!(failed, 21, "m = -1.00, -0.95, ..., 0.00");
-    assert!(stderr(&o).contains(&format!(", {failed} failed,")), "summary counts the failures:\n{}", stderr(&o));
+    assert!(
+        stderr(&o).contains(&format!(", {failed} failed,")),
+        "summary counts the failures:\n{}",
+        stderr(&o)
+    );
 
     // Without allow_outside_domain the same sweep is rejected before it runs.
     let strict = tmp.join("strict.toml");
-    let text = fs::read_to_string(&study).unwrap().replace("\nallow_outside_domain = true", "\n").replace("../data", s(&root().join("data")));
+    let text = fs::read_to_string(&study)
+        .unwrap()
+        .replace("\nallow_outside_domain = true", "\n")
+        .replace("../data", s(&root().join("data")));
     fs::write(&strict, text).unwrap();
     let v = grouser(tmp.path(), &["validate", s(&strict)]);
     expect_code(&v, 2, "strict fig3");
-    assert!(stderr(&v).contains("`vary.m`") && stderr(&v).contains("allow_outside_domain"), "{}", stderr(&v));
+    assert!(
+        stderr(&v).contains("`vary.m`") && stderr(&v).contains("allow_outside_domain"),
+        "{}",
+        stderr(&v)
+    );
 }

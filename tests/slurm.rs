@@ -14,8 +14,8 @@ use std::sync::{Arc, Mutex};
 use std::thread;
 use std::time::{Duration, Instant};
 
-/// The whole script must finish well within this (it normally takes under a minute).
-const TIMEOUT: Duration = Duration::from_secs(600);
+/// The whole script must finish well within this (it normally takes under a minute, plus up to 300 s waiting for another run's lock).
+const TIMEOUT: Duration = Duration::from_secs(900);
 
 /// Copy `src` line by line to this process's real stderr (not captured by the test
 /// harness, so the output streams live) and keep every line for the failure message.
@@ -36,7 +36,10 @@ fn slurm_integration() {
     let script = root.join("scripts/slurm/integration-test.sh");
     let bin = env!("CARGO_BIN_EXE_grouser");
     assert!(script.is_file(), "{} is missing", script.display());
-    assert!(Path::new(bin).is_file(), "the grouser binary {bin} is missing");
+    assert!(
+        Path::new(bin).is_file(),
+        "the grouser binary {bin} is missing"
+    );
 
     let mut child = Command::new("bash")
         .arg(&script)
@@ -58,7 +61,10 @@ fn slurm_integration() {
         }
         if started.elapsed() > TIMEOUT {
             // SIGTERM first: the script's trap then stops the cluster it started.
-            let _ = Command::new("kill").arg("-TERM").arg(child.id().to_string()).status();
+            let _ = Command::new("kill")
+                .arg("-TERM")
+                .arg(child.id().to_string())
+                .status();
             let deadline = Instant::now() + Duration::from_secs(60);
             while child.try_wait().ok().flatten().is_none() && Instant::now() < deadline {
                 thread::sleep(Duration::from_millis(200));
@@ -74,11 +80,23 @@ fn slurm_integration() {
 
     let lines = log.lock().unwrap();
     let failures: Vec<&String> = lines.iter().filter(|l| l.contains("FAIL")).collect();
-    let last = lines.iter().rev().find(|l| l.ends_with(" failed")).cloned().unwrap_or_default();
+    let last = lines
+        .iter()
+        .rev()
+        .find(|l| l.ends_with(" failed"))
+        .cloned()
+        .unwrap_or_default();
     assert!(
         status.success(),
         "scripts/slurm/integration-test.sh failed ({status}): {last}\n{}\n(full output above)",
-        failures.iter().map(|l| l.as_str()).collect::<Vec<_>>().join("\n")
+        failures
+            .iter()
+            .map(|l| l.as_str())
+            .collect::<Vec<_>>()
+            .join("\n")
     );
-    assert!(last.ends_with(", 0 failed"), "unexpected summary line: '{last}'");
+    assert!(
+        last.ends_with(", 0 failed"),
+        "unexpected summary line: '{last}'"
+    );
 }

@@ -31,6 +31,8 @@
 #   GROUSER_BIN  the grouser binary (default <repo>/target/release/grouser)
 #   IT_TIMEOUT   seconds wait-jobs.sh may wait per step (default 90)
 #   IT_KEEP=1    keep the work dir even on success
+#   IT_LOCK      lock file that serializes concurrent runs on one machine, e.g. two
+#                `cargo test` runs (default /tmp/grouser-slurm-it.lock; waits <= 300 s)
 set -euo pipefail
 
 SCRIPT_DIR=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
@@ -87,7 +89,7 @@ cleanup() {
     rc=1
   fi
   if ((we_started)); then
-    bash "$SCRIPT_DIR/stop-local.sh" >"$WORK/stop.log" 2>&1 || { cat "$WORK/stop.log" >&2; rc=1; }
+    bash "$SCRIPT_DIR/stop-local.sh" >"$WORK/stop.log" 2>&1 9>&- || { cat "$WORK/stop.log" >&2; rc=1; }
   elif ((cluster_up && ${#OUR_JOBS[@]})); then
     timeout 15 scancel "${OUR_JOBS[@]}" 2>/dev/null || true
   fi
@@ -142,6 +144,15 @@ count_chunks() { find "$1" -maxdepth 1 -name 'chunk-*.parquet' 2>/dev/null | wc 
 
 # ------------------------------------------------------------------ 0. preflight + start
 say "work dir $WORK; grouser $GROUSER"
+# One run at a time per machine: a second run would reuse (and the first one then stop)
+# the same cluster. fd 9 is closed for the daemons start-local.sh starts (9>&-), so only
+# this script holds the lock.
+LOCK=${IT_LOCK:-/tmp/grouser-slurm-it.lock}
+exec 9>>"$LOCK" || fatal "cannot open the lock file $LOCK"
+if ! flock -n 9; then
+  say "another integration-test.sh holds $LOCK: waiting (at most 300 s)"
+  flock -w 300 9 || fatal "another integration-test.sh still holds $LOCK after 300 s"
+fi
 [[ -x $GROUSER ]] || fatal "grouser binary '$GROUSER' not found or not executable: run 'cargo build --release' (or set GROUSER_BIN)"
 GROUSER=$(realpath -- "$GROUSER")
 export GROUSER_BIN=$GROUSER
@@ -149,7 +160,7 @@ export GROUSER_BIN=$GROUSER
 
 say "starting the local Slurm cluster (log: $WORK/start.log)"
 set +e
-bash "$SCRIPT_DIR/start-local.sh" >"$WORK/start.log" 2>&1
+bash "$SCRIPT_DIR/start-local.sh" >"$WORK/start.log" 2>&1 9>&-
 rc=$?
 set -e
 if ((rc != 0)); then
@@ -394,7 +405,7 @@ fi
 # ------------------------------------------------------------------ e. stop
 if ((we_started)); then
   cp "$BASE/run/started.pids" "$WORK/started.pids" 2>/dev/null || true
-  if bash "$SCRIPT_DIR/stop-local.sh" >"$WORK/stop.log" 2>&1; then
+  if bash "$SCRIPT_DIR/stop-local.sh" >"$WORK/stop.log" 2>&1 9>&-; then
     we_started=0 cluster_up=0
     ok "stop-local.sh"
   else

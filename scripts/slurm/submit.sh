@@ -167,11 +167,14 @@ common=(--parsable --cpus-per-task="$CPUS")
 study_name=$(basename -- "$STUDY")
 study_name=${study_name%.*}
 
-run_wrap="exec $(shq "$GROUSER") run $(shq "$STUDY")"
+run_wrap="$(shq "$GROUSER") run $(shq "$STUDY")"
 # shellcheck disable=SC2016 # expanded by the job's shell, per array task
 run_wrap+=' --shard "$SLURM_ARRAY_TASK_ID/'"$SHARDS"'"'
 run_wrap+=" --out $(shq "$OUT")"
 [[ -z $CHUNK ]] || run_wrap+=" --chunk $CHUNK"
+# Exit status 3 means "complete, some samples failed": those are rows with a status in the
+# shard's output, so the shard counts as done for the afterok merge.
+run_wrap+='; rc=$?; if [ "$rc" -eq 3 ]; then echo "grouser: some samples failed (recorded as rows); shard complete" >&2; rc=0; fi; exit "$rc"' 
 array_cmd=(sbatch "${common[@]}" --job-name="grouser-run-$study_name" --array="$array_spec"
   --output="$LOGDIR/run-%A_%a.log" --wrap "$run_wrap")
 

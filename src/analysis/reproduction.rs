@@ -787,6 +787,11 @@ pub fn render_markdown(r: &Reproduction) -> String {
          requires; wheel width 0.00762 m as printed). Derivatives are exact (forward-mode AD) \
          unless a column says otherwise.\n"
     );
+    let _ = writeln!(
+        s,
+        "Regenerate this file with `cargo run --release -- reproduce --write docs/paper-reproduction.md` \
+         (the test `tests/golden.rs` fails when the committed copy is out of date).\n"
+    );
     let _ = writeln!(s, "## The two readings\n");
     let _ = writeln!(
         s,

@@ -376,13 +376,22 @@ fn finish_outputs(
     std::fs::create_dir_all(root)?;
     let md = output::study_metadata(study, model, rows);
     if n_chunks > 0 {
-        output::assemble(
+        let written = output::assemble(
             chunk_dirs,
             n_chunks,
             &root.join("samples.parquet"),
             md.clone(),
             false,
         )?;
+        if written != rows {
+            std::fs::remove_file(root.join("samples.parquet")).ok();
+            return Err(Fail(
+                1,
+                format!(
+                    "error: the checkpoints hold {written} rows, the design has {rows}: the chunk files are inconsistent; rerun with --fresh"
+                ),
+            ));
+        }
         if !study.run.trajectory_times.is_empty() {
             output::assemble(
                 chunk_dirs,
@@ -509,17 +518,29 @@ fn cmd_merge(out: &Path, dirs: &[PathBuf]) -> Result<u8, Fail> {
         )
     })?;
     for (d, m) in &manifests {
-        if m.study_hash != first.study_hash || m.shard.map(|s| s.1) != Some(n) {
+        if m.study_hash != first.study_hash
+            || m.shard.map(|s| s.1) != Some(n)
+            || m.chunk != first.chunk
+            || m.total_rows != first.total_rows
+        {
             return Err(Fail(
                 1,
                 format!(
-                    "error: {} comes from a different study or shard count than {}: merge only shards of one `grouser run --shard K/{n}`",
+                    "error: {} comes from a different study, shard count or chunk size than {}: merge only shards of one `grouser run --shard K/{n} --chunk {}`",
                     d.display(),
-                    manifests[0].0.display()
+                    manifests[0].0.display(),
+                    first.chunk
                 ),
             ));
         }
     }
+    // The folder the shards were run into (`ROOT/shards/shard-K-of-N`): reruns go there.
+    let shard_root = manifests[0]
+        .0
+        .parent()
+        .and_then(|p| p.parent())
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| out.to_path_buf());
     let study = load(&first.study_file)?;
     if study.hash != first.study_hash {
         return Err(Fail(
@@ -556,7 +577,7 @@ fn cmd_merge(out: &Path, dirs: &[PathBuf]) -> Result<u8, Fail> {
                 format!(
                     "  grouser run {} --out {} --shard {k}/{n} --chunk {}",
                     first.study_file.display(),
-                    out.display(),
+                    shard_root.display(),
                     first.chunk
                 )
             })
@@ -570,10 +591,11 @@ fn cmd_merge(out: &Path, dirs: &[PathBuf]) -> Result<u8, Fail> {
         return Err(Fail(
             1,
             format!(
-                "error: cannot merge: {} of {n} shards missing or incomplete: {list}\nrerun only those:\n{cmds}\nor on Slurm: scripts/slurm/submit.sh {} {n} --out {} --only {array}",
+                "error: cannot merge: {} of {n} shards missing or incomplete: {list}\nrerun only those:\n{cmds}\nor on Slurm: scripts/slurm/submit.sh {} {n} --out {} --chunk {} --only {array}",
                 missing.len(),
                 first.study_file.display(),
-                out.display()
+                shard_root.display(),
+                first.chunk
             ),
         ));
     }

@@ -8,6 +8,7 @@
 pub mod paper;
 pub mod quadrature;
 pub mod testfns;
+pub mod wong_reece;
 
 use crate::params::{Registry, column_name};
 use num_dual::Dual64;

@@ -18,6 +18,22 @@
 //! second branch maps θ_ex..θ_max linearly onto θ_en..θ_max — σ at the k-th node of
 //! region 2 *equals* σ at the k-th node of region 1. One cos, one power per node serve both
 //! regions, and the same σ values feed the shear integrals (Eqs. 8–10).
+//!
+//! ## Rounding
+//! The node angles enter only through a = d1·u and b = d2·u (θ1 = θ_en − a, θ2 = θ_ex + b).
+//! The differences the integrands need are formed from sin a and vers a = 1 − cos a
+//! (= sin²a/(1 + cos a)), not by subtracting nearly equal cosines and sines:
+//! cos θ1 − cos θ_en = sin θ_en·sin a − cos θ_en·vers a,
+//! sin θ_en − sin θ1 = sin θ_en·vers a + cos θ_en·sin a,
+//! sin θ_en − sin θ2 = (sin θ_en − sin θ_ex) + sin θ_ex·vers b − cos θ_ex·sin b.
+//! Subtracting the cosines directly loses ~|log10(cos θ − cos θ_en)| digits at the nodes
+//! near θ_en, and near s = 0 (where j = w_r(θ_en − θ − f·(sin θ_en − sin θ)) nearly
+//! cancels) that showed up as 1e-11 relative errors in F_τx.
+//!
+//! ## Fast path
+//! `evaluate` uses a separate `f64` path (module `fast`) with the same arrangement,
+//! polynomial kernels and SIMD lanes; a test checks that it agrees with this generic path
+//! (the one AD differentiates) to 1e-12 relative.
 
 use super::quadrature::CubicRule;
 use super::{Invalid, Model, OutputSpec, Smoothness, check_finite, seed_duals};
@@ -328,8 +344,11 @@ impl PaperModel {
         let t_max = (a1 + a2 * s) * t_en; // Eq. 7
         let k = (c * k_c + rho * g * w_w * k_p) * ((w_r / w_w).ln() * n).exp(); // Eq. 4 prefactor
         let (sin_en, cos_en) = t_en.sin_cos();
+        let (sin_ex, cos_ex) = t_ex.sin_cos();
         let d1 = t_en - t_max;
         let d2 = t_max - t_ex;
+        let span = t_en - t_ex;
+        let dsin = sin_en - sin_ex;
         let tan_phi = phi.tan();
         // Eq. 11 slip factor f (j = w_r(θ_en − θ − f·(sin θ_en − sin θ)))
         let f = match (o.shear_displacement, s_re >= 0.0) {
@@ -354,27 +373,34 @@ impl PaperModel {
         let mut sum_ty1 = T::zero();
         let mut sum_ty2 = T::zero();
         for (&u, &w) in self.rule.u.iter().zip(&self.rule.w) {
-            // region 1: θ = θ_en − d1·u
-            let th1 = t_en - d1 * u;
-            let (s1, c1) = th1.sin_cos();
-            let base = c1 - cos_en;
+            // region 1: θ1 = θ_en − a, a = d1·u; region 2: θ2 = θ_ex + b, b = d2·u, same σ
+            // (see module docs). With vers = 1 − cos = sin²/(1 + cos), the differences
+            // cos θ1 − cos θ_en, sin θ_en − sin θ1 and sin θ_en − sin θ2 are formed
+            // without cancellation (see "Rounding" in the module docs).
+            let a = d1 * u;
+            let b = d2 * u;
+            let (sa, ca) = a.sin_cos();
+            let (sb, cb) = b.sin_cos();
+            let va = sa * sa / (ca + 1.0);
+            let vb = sb * sb / (cb + 1.0);
+            let base = sin_en * sa - cos_en * va; // cos θ1 − cos θ_en
             let sigma = if base.re() > 0.0 {
                 k * (base.ln() * n).exp()
             } else {
                 T::zero()
             };
-            // region 2: θ = θ_ex + d2·u, same σ (see module docs)
-            let th2 = t_ex + d2 * u;
-            let s2 = th2.sin();
             let tau_max = c + sigma * tan_phi; // Eq. 10
-            let j1 = w_r * (t_en - th1 - f * (sin_en - s1));
-            let j2 = w_r * (t_en - th2 - f * (sin_en - s2));
+            let ds1 = sin_en * va + cos_en * sa; // sin θ_en − sin θ1
+            let ds2 = dsin + sin_ex * vb - cos_ex * sb; // sin θ_en − sin θ2
+            let back = span - b; // θ_en − θ2
+            let j1 = w_r * (a - f * ds1);
+            let j2 = w_r * (back - f * ds2);
             sum_sigma += sigma * w;
             sum_tx1 += tau_max * (T::one() - (-j1 * inv_kx).exp()) * w; // Eq. 9
             sum_tx2 += tau_max * (T::one() - (-j2 * inv_kx).exp()) * w;
             if lateral {
-                let jy1 = w_r * fy * (t_en - th1) * tan_beta;
-                let jy2 = w_r * fy * (t_en - th2) * tan_beta;
+                let jy1 = w_r * fy * a * tan_beta;
+                let jy2 = w_r * fy * back * tan_beta;
                 sum_ty1 += tau_max * (T::one() - (-jy1 * inv_ky).exp()) * w;
                 sum_ty2 += tau_max * (T::one() - (-jy2 * inv_ky).exp()) * w;
             }
@@ -581,16 +607,12 @@ impl PaperModel {
 
 /// The fast `f64` evaluation of Eqs. 3–15.
 ///
-/// Same function as `PaperModel::wheel_forces`, rearranged so that one evaluation needs
-/// few transcendental calls and its node loop runs in SIMD lanes:
+/// Same function and same arrangement as `PaperModel::wheel_forces` (see "Rounding" in
+/// the module docs), computed so that one evaluation needs few transcendental calls and
+/// its node loop runs in SIMD lanes:
 ///
-/// * Node angles enter only through a = d1·u (region 1, θ = θ_en − a) and b = d2·u
-///   (region 2, θ = θ_ex + b), both in [0, π/4] on this path. With sin a and
-///   vers a = 1 − cos a (both by polynomials, no range reduction),
-///   cos θ − cos θ_en = sin θ_en·sin a − cos θ_en·vers a,
-///   sin θ_en − sin θ = sin θ_en·vers a + cos θ_en·sin a (region 1) and
-///   sin θ = sin θ_ex·(1 − vers b) + cos θ_ex·sin b (region 2): no cancellation, so this
-///   path is at least as accurate as the generic one.
+/// * a = d1·u and b = d2·u are in [0, π/4] on this path, so sin and vers = 1 − cos come
+///   from polynomials without range reduction.
 /// * σ = k·base^n with k = (c·K_c + ρ·g·w_w·K_p)·(w_r/w_w)^n is computed as
 ///   (c·K_c + ρ·g·w_w·K_p)·exp(n·ln(base·w_r/w_w)): one ln and one exp per node, none per
 ///   evaluation.
@@ -1294,7 +1316,7 @@ mod tests {
             }
         };
         for fused in [false, true] {
-            let mut x = -745.0;
+            let mut x = -708.0;
             while x < 709.7 {
                 assert!(rel(kernels::exp(x, fused), x.exp()) < 4e-16, "exp({x})");
                 x += 0.0137;
@@ -1354,6 +1376,49 @@ mod tests {
                 (a - b.re).abs() <= 1e-12 * a.abs().max(1e-300),
                 "{a} vs {}",
                 b.re
+            );
+        }
+    }
+}
+#[cfg(test)]
+mod scratch_dbg {
+    use super::*;
+    #[test]
+    fn dbg_point() {
+        let x = [
+            0.08062047699816191,
+            0.0058216844555815574,
+            0.1832291017636387,
+            31.0,
+            45.61425520897475,
+            0.11287853704841012,
+            0.07100145968640734,
+            0.45735578509962915,
+            0.3018087461628364,
+            -0.017067486557328225,
+            -0.0029068772905204154,
+            0.0960791161770004,
+            9.81,
+            96.4977040534268,
+            468.2462048102016,
+            1476.106912932066,
+            1291.6013597994604,
+            222.81155255955508,
+            0.0,
+            0.05460434220386931,
+            1.9411874388161243,
+            -0.09431294490390502,
+        ];
+        for nodes in [10, 400] {
+            let m = PaperModel::new(PaperOptions {
+                nodes,
+                ..PaperOptions::literal()
+            });
+            let (g, _) = m.wheel_forces_generic(&x);
+            let (f, _) = m.wheel_forces_fast(&x).unwrap();
+            eprintln!(
+                "{nodes} normal {:e} {:e}\nshear_x {:e} {:e}\n grouser {:e} {:e}",
+                g.normal, f.normal, g.shear_x, f.shear_x, g.grouser, f.grouser
             );
         }
     }

@@ -8,6 +8,7 @@
 use std::fmt;
 
 pub mod paper;
+pub mod wong;
 
 /// The physical domain in which a model is defined for one parameter, on its own.
 ///

@@ -226,7 +226,16 @@ pub fn analyze(
             d,
             second_order: *second_order,
         };
-        for (o, y) in outs.iter().zip(&ev.outputs) {
+        let outputs = if n_rows == layout.n_rows() {
+            &ev.outputs[..]
+        } else {
+            res.warnings.push(format!(
+                "Sobol' indices not computed: {n_rows} rows, but the saltelli design has {}",
+                layout.n_rows()
+            ));
+            &[][..]
+        };
+        for (o, y) in outs.iter().zip(outputs) {
             let opts = sobol::SobolOptions {
                 bootstrap: spec.bootstrap,
                 confidence: spec.confidence,
