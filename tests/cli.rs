@@ -388,11 +388,10 @@ fn three_problems_are_reported_at_once() {
     );
 }
 
-/// Known bug (src/study/expr.rs, `compile_all`): evalexpr's `build_operator_tree` accepts
-/// an incomplete expression such as "w_w +" (it only fails when evaluated), so validation
-/// passes and every row of the run fails with status derived_error (exit 3).
+/// evalexpr's `build_operator_tree` accepts an incomplete expression such as "w_w +" (it
+/// only fails when evaluated): validation evaluates each derived expression once at the
+/// base point so that such a study is rejected before it runs.
 #[test]
-#[ignore = "src bug: incomplete derived expressions pass validation (see the comment)"]
 fn incomplete_derived_expression_is_rejected() {
     let tmp = TempDir::new("expr");
     let f = study_copy(&tmp, "small.toml", |t| {

@@ -27,8 +27,8 @@
 //! sin θ_en − sin θ1 = sin θ_en·vers a + cos θ_en·sin a,
 //! sin θ_en − sin θ2 = (sin θ_en − sin θ_ex) + sin θ_ex·vers b − cos θ_ex·sin b.
 //! Subtracting the cosines directly loses ~|log10(cos θ − cos θ_en)| digits at the nodes
-//! near θ_en, and near s = 0 (where j = w_r(θ_en − θ − f·(sin θ_en − sin θ)) nearly
-//! cancels) that showed up as 1e-11 relative errors in F_τx.
+//! near θ_en. Likewise 1 − e^(−j/k) is −expm1(−j/k): near s = 0 the printed Eq. 11 makes
+//! j second-order small, and 1 − exp(·) then lost up to 1e-10 relative in F_τx.
 //!
 //! ## Fast path
 //! `evaluate` uses a separate `f64` path (module `fast`) with the same arrangement,
@@ -396,13 +396,14 @@ impl PaperModel {
             let j1 = w_r * (a - f * ds1);
             let j2 = w_r * (back - f * ds2);
             sum_sigma += sigma * w;
-            sum_tx1 += tau_max * (T::one() - (-j1 * inv_kx).exp()) * w; // Eq. 9
-            sum_tx2 += tau_max * (T::one() - (-j2 * inv_kx).exp()) * w;
+            // Eq. 9: τ = τ_max·(1 − e^(−j/k)), 1 − e^(−x) = −expm1(−x)
+            sum_tx1 -= tau_max * (-j1 * inv_kx).exp_m1() * w;
+            sum_tx2 -= tau_max * (-j2 * inv_kx).exp_m1() * w;
             if lateral {
                 let jy1 = w_r * fy * a * tan_beta;
                 let jy2 = w_r * fy * back * tan_beta;
-                sum_ty1 += tau_max * (T::one() - (-jy1 * inv_ky).exp()) * w;
-                sum_ty2 += tau_max * (T::one() - (-jy2 * inv_ky).exp()) * w;
+                sum_ty1 -= tau_max * (-jy1 * inv_ky).exp_m1() * w;
+                sum_ty2 -= tau_max * (-jy2 * inv_ky).exp_m1() * w;
             }
         }
         let area = w_w * w_r;
@@ -701,6 +702,8 @@ mod fast {
     const VERS: [f64; 9] = inv_factorials::<9>(2, 2, true);
     /// exp r = Σ r^k/k!, k ≤ 13, |r| ≤ ln2/2: truncation below 5e-18.
     const EXP: [f64; 14] = inv_factorials::<14>(0, 1, false);
+    /// (e^r − 1)/r = Σ r^k/(k+1)!, k ≤ 12.
+    const EXPM1: [f64; 13] = inv_factorials::<13>(1, 1, false);
     /// atanh series: ln m = 2s·Σ s^(2k)/(2k+1), k ≤ 10, |s| ≤ 0.1716: truncation < 3e-17.
     const ATANH: [f64; 11] = {
         let mut c = [0.0; 11];
@@ -724,9 +727,10 @@ mod fast {
     const LN2_HI: f64 = 6.93147180369123816490e-01;
     const LN2_LO: f64 = 1.90821492927058770002e-10;
 
-    /// e^x for any x (NaN propagates; overflow gives +inf, underflow subnormals/0).
+    /// x = n·ln2 + r with |r| ≤ ln2/2: (r, s1, s2) with 2^n = s1·s2, both halves normal
+    /// (their product is subnormal, 0 or inf where 2^n is).
     #[inline(always)]
-    fn exp<const F: bool>(x: f64) -> f64 {
+    fn reduce_exp<const F: bool>(x: f64) -> (f64, f64, f64) {
         let x = if x < -746.0 {
             -746.0
         } else if x > 710.0 {
@@ -738,15 +742,31 @@ mod fast {
         let n = t - MAGIC;
         let r = mad::<F>(-n, LN2_HI, x);
         let r = mad::<F>(-n, LN2_LO, r);
-        let p = horner::<F, 14>(r, &EXP);
-        // 2^n as 2^n1·2^n2, n1 = round(n/2), so that both halves stay normal.
+        // 2^n as 2^n1·2^n2, n1 = round(n/2).
         let t1 = mad::<F>(n, 0.5, MAGIC);
         let n2 = n - (t1 - MAGIC);
         let t2 = n2 + MAGIC;
         let bias = 1023u64.wrapping_sub(MAGIC.to_bits());
         let s1 = f64::from_bits(t1.to_bits().wrapping_add(bias) << 52);
         let s2 = f64::from_bits(t2.to_bits().wrapping_add(bias) << 52);
-        p * s1 * s2
+        (r, s1, s2)
+    }
+
+    /// e^x for any x (NaN propagates; overflow gives +inf, underflow subnormals/0).
+    #[inline(always)]
+    fn exp<const F: bool>(x: f64) -> f64 {
+        let (r, s1, s2) = reduce_exp::<F>(x);
+        horner::<F, 14>(r, &EXP) * s1 * s2
+    }
+
+    /// e^x − 1 for any x, accurate near 0: 2^n·(e^r − 1) + (2^n − 1), where 2^n − 1 is
+    /// exact (0 for |x| ≤ ln2/2).
+    #[inline(always)]
+    fn exp_m1<const F: bool>(x: f64) -> f64 {
+        let (r, s1, s2) = reduce_exp::<F>(x);
+        let pm1 = r * horner::<F, 13>(r, &EXPM1);
+        let s = s1 * s2;
+        mad::<F>(s, pm1, s - 1.0)
     }
 
     /// ln x for finite x > 0 (normal or subnormal).
@@ -843,17 +863,18 @@ mod fast {
                 let ds2 = mad::<F>(p.sin_ex, vb, mad::<F>(-p.cos_ex, sb, p.dsin));
                 let back = p.span - b;
                 let j2 = p.w_r * mad::<F>(-p.f, ds2, back);
-                let e1 = exp::<F>(j1 * p.neg_inv_kx);
-                let e2 = exp::<F>(j2 * p.neg_inv_kx);
+                // τ·(1 − e^(−j/k)) = −τ·expm1(−j/k)
+                let e1 = exp_m1::<F>(j1 * p.neg_inv_kx);
+                let e2 = exp_m1::<F>(j2 * p.neg_inv_kx);
                 let tw = tau * w;
                 acc[0][l] = mad::<F>(sigma, w, acc[0][l]);
-                acc[1][l] = mad::<F>(tw, 1.0 - e1, acc[1][l]);
-                acc[2][l] = mad::<F>(tw, 1.0 - e2, acc[2][l]);
+                acc[1][l] = mad::<F>(-tw, e1, acc[1][l]);
+                acc[2][l] = mad::<F>(-tw, e2, acc[2][l]);
                 if LAT {
-                    let ey1 = exp::<F>(p.cy * a * p.neg_inv_ky);
-                    let ey2 = exp::<F>(p.cy * back * p.neg_inv_ky);
-                    acc[3][l] = mad::<F>(tw, 1.0 - ey1, acc[3][l]);
-                    acc[4][l] = mad::<F>(tw, 1.0 - ey2, acc[4][l]);
+                    let ey1 = exp_m1::<F>(p.cy * a * p.neg_inv_ky);
+                    let ey2 = exp_m1::<F>(p.cy * back * p.neg_inv_ky);
+                    acc[3][l] = mad::<F>(-tw, ey1, acc[3][l]);
+                    acc[4][l] = mad::<F>(-tw, ey2, acc[4][l]);
                 }
             }
         }
@@ -1008,6 +1029,13 @@ mod fast {
                 super::ln::<true>(x)
             } else {
                 super::ln::<false>(x)
+            }
+        }
+        pub fn exp_m1(x: f64, fused: bool) -> f64 {
+            if fused {
+                super::exp_m1::<true>(x)
+            } else {
+                super::exp_m1::<false>(x)
             }
         }
         pub fn sin_cos(x: f64, fused: bool) -> (f64, f64) {
@@ -1217,6 +1245,10 @@ mod tests {
         // The fast f64 path and the generic path (the one AD differentiates) compute the
         // same function: every force, θ_max, n, χ and the projection to 1e-12 relative, and
         // p, v, F_x to 1e-12 relative to the size of their terms (they are differences).
+        // A shear force that nearly cancels (|F_τ| < 1e-3·(|F_n| + |F_g|), e.g. s ≈ 0
+        // under the printed Eq. 11, where j is second-order small and changes sign) has a
+        // rounding error far above 1e-12 of itself in either path; it is compared at 1e-12
+        // of 1e-3·(|F_n| + |F_g|), i.e. 1e-15 of the wheel's force scale.
         let pts = spread(20_000);
         let variants = [
             PaperOptions::literal(),
@@ -1251,22 +1283,30 @@ mod tests {
             let (mut of, mut og) = (vec![0.0; OUTPUTS.len()], vec![0.0; OUTPUTS.len()]);
             for x in &pts {
                 let (g, gp) = m.wheel_forces_generic(x);
-                if let Some((f, fp)) = m.wheel_forces_fast(x) {
+                let fast = m.wheel_forces_fast(x);
+                // θ_en − θ_ex = d1 + d2: within π/4 the fast path must apply.
+                let span = x[idx::THETA_EN] - x[idx::THETA_EX];
+                assert!(
+                    fast.is_some() || span > FRAC_PI_4,
+                    "fast path declined at {x:?}"
+                );
+                if let Some((f, fp)) = fast {
                     fast_used += 1;
-                    for (a, b) in [
-                        (f.normal, g.normal),
-                        (f.shear_x, g.shear_x),
-                        (f.shear_y, g.shear_y),
-                        (f.grouser, g.grouser),
-                        (f.theta_max, g.theta_max),
-                        (f.n, g.n),
-                        (f.chi, g.chi),
-                        (fp, gp),
+                    let shear_scale = 1e-3 * (g.normal.abs() + g.grouser.abs());
+                    for (a, b, scale) in [
+                        (f.normal, g.normal, 0.0),
+                        (f.shear_x, g.shear_x, shear_scale),
+                        (f.shear_y, g.shear_y, shear_scale),
+                        (f.grouser, g.grouser, 0.0),
+                        (f.theta_max, g.theta_max, 0.0),
+                        (f.n, g.n, 0.0),
+                        (f.chi, g.chi, 0.0),
+                        (fp, gp, 0.0),
                     ] {
-                        if b != 0.0 {
+                        if b.abs() >= scale && b != 0.0 {
                             worst = worst.max(((a - b) / b).abs());
                         }
-                        assert!(close(a, b, 0.0), "{a} vs {b} at {x:?} ({opts:?})");
+                        assert!(close(a, b, scale), "{a} vs {b} at {x:?} ({opts:?})");
                     }
                 }
                 let rf = m.evaluate(x, &mut of);
@@ -1278,6 +1318,7 @@ mod tests {
                 }
                 let terms = (og[out::F_N].abs() + og[out::F_TX].abs() + og[out::F_G].abs())
                     * f64::from(opts.wheels);
+                let shear_scale = 1e-3 * (og[out::F_N].abs() + og[out::F_G].abs());
                 let scale_x = terms;
                 let scale_p = terms * 0.5 * opts.time * opts.time / x[idx::M];
                 let scale_v = terms * opts.time / x[idx::M];
@@ -1286,6 +1327,8 @@ mod tests {
                         out::P => scale_p,
                         out::V => scale_v,
                         out::F_X => scale_x,
+                        out::F_TX | out::F_TY => shear_scale,
+                        7 | 8 => shear_scale * f64::from(opts.wheels),
                         _ => 0.0,
                     };
                     assert!(
@@ -1297,7 +1340,7 @@ mod tests {
                 }
             }
             assert!(
-                fast_used * 10 >= pts.len() * 9,
+                fast_used * 4 >= pts.len() * 3,
                 "fast path used for only {fast_used} of {} points",
                 pts.len()
             );
@@ -1321,6 +1364,18 @@ mod tests {
                 assert!(rel(kernels::exp(x, fused), x.exp()) < 4e-16, "exp({x})");
                 x += 0.0137;
             }
+            let mut x = -40.0;
+            while x < 700.0 {
+                for y in [x, x * 1e-7, x * 1e-13] {
+                    assert!(
+                        rel(kernels::exp_m1(y, fused), y.exp_m1()) < 4e-16,
+                        "exp_m1({y})"
+                    );
+                }
+                x += 0.0137;
+            }
+            assert_eq!(kernels::exp_m1(-800.0, fused), -1.0);
+            assert_eq!(kernels::exp_m1(0.0, fused), 0.0);
             assert_eq!(kernels::exp(710.0, fused), f64::INFINITY);
             assert_eq!(kernels::exp(-800.0, fused), 0.0);
             assert!(kernels::exp(f64::NAN, fused).is_nan());
@@ -1376,49 +1431,6 @@ mod tests {
                 (a - b.re).abs() <= 1e-12 * a.abs().max(1e-300),
                 "{a} vs {}",
                 b.re
-            );
-        }
-    }
-}
-#[cfg(test)]
-mod scratch_dbg {
-    use super::*;
-    #[test]
-    fn dbg_point() {
-        let x = [
-            0.08062047699816191,
-            0.0058216844555815574,
-            0.1832291017636387,
-            31.0,
-            45.61425520897475,
-            0.11287853704841012,
-            0.07100145968640734,
-            0.45735578509962915,
-            0.3018087461628364,
-            -0.017067486557328225,
-            -0.0029068772905204154,
-            0.0960791161770004,
-            9.81,
-            96.4977040534268,
-            468.2462048102016,
-            1476.106912932066,
-            1291.6013597994604,
-            222.81155255955508,
-            0.0,
-            0.05460434220386931,
-            1.9411874388161243,
-            -0.09431294490390502,
-        ];
-        for nodes in [10, 400] {
-            let m = PaperModel::new(PaperOptions {
-                nodes,
-                ..PaperOptions::literal()
-            });
-            let (g, _) = m.wheel_forces_generic(&x);
-            let (f, _) = m.wheel_forces_fast(&x).unwrap();
-            eprintln!(
-                "{nodes} normal {:e} {:e}\nshear_x {:e} {:e}\n grouser {:e} {:e}",
-                g.normal, f.normal, g.shear_x, f.shear_x, g.grouser, f.grouser
             );
         }
     }

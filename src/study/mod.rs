@@ -468,18 +468,24 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
     let mut entries: Vec<(String, f64, Option<f64>, String)> = Vec::new();
     let mut base_span = 0..0;
     let study_dir = path.parent().unwrap_or(Path::new("."));
+    // A set file that cannot be read or parsed is reported once; the parameters it would
+    // have provided are then not reported as missing one by one.
+    let mut set_errors = false;
     if let Some(mut t) = top.table(&mut src, "base") {
         base_span = t.span.clone();
         if let Some(files) = t.strings(&mut src, "sets") {
             for (f, span) in files {
                 let p = study_dir.join(&f);
                 match std::fs::read_to_string(&p) {
-                    Err(e) => src.error(
-                        span,
-                        "base.sets",
-                        format!("cannot read parameter set `{}`: {e}", p.display()),
-                        "paths are relative to the study file's directory",
-                    ),
+                    Err(e) => {
+                        set_errors = true;
+                        src.error(
+                            span,
+                            "base.sets",
+                            format!("cannot read parameter set `{}`: {e}", p.display()),
+                            "paths are relative to the study file's directory",
+                        )
+                    }
                     Ok(settext) => {
                         hasher.update(settext.as_bytes());
                         match sets::parse_set(&p, &settext, registry) {
@@ -488,7 +494,10 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
                                     entries.push((v.key, v.value, v.sd, v.provenance));
                                 }
                             }
-                            Err(d) => extra_diags.extend(d),
+                            Err(d) => {
+                                set_errors = true;
+                                extra_diags.extend(d)
+                            }
                         }
                     }
                 }
@@ -546,8 +555,25 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
     let base = match ParamSet::from_entries(registry, &entries) {
         Ok(b) => Some(b),
         Err(errs) => {
-            if extra_diags.is_empty() && entries.len() + 1 >= 1 {
-                for e in errs {
+            if !set_errors {
+                let missing: Vec<&str> = errs
+                    .iter()
+                    .filter_map(|e| match e {
+                        crate::params::SetError::Missing { key, .. } => Some(*key),
+                        _ => None,
+                    })
+                    .collect();
+                if missing.len() > 1 {
+                    src.error(
+                        base_span.clone(),
+                        "base",
+                        format!("{} parameters are missing: {}", missing.len(), missing.join(", ")),
+                        "name parameter-set files under `sets = [...]` (e.g. \"../data/rovers/khm.toml\", \"../data/soils/paper-table2.toml\"), or give the values under [base] values",
+                    );
+                }
+                for e in errs.iter().filter(|e| {
+                    missing.len() <= 1 || !matches!(e, crate::params::SetError::Missing { .. })
+                }) {
                     src.error(
                         base_span.clone(),
                         "base",
@@ -632,6 +658,11 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
         }
     }
 
+    let vary_keys = match top.table.get("vary").map(|v| v.get_ref()) {
+        Some(toml::de::DeValue::Table(t)) => t.len(),
+        _ => 0,
+    };
+
     // [derived]
     let mut derived: Vec<expr::Derived> = Vec::new();
     if let Some(mut t) = top.table(&mut src, "derived") {
@@ -667,7 +698,30 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
             raw.push((pi, e, espan));
         }
         match expr::compile_all(registry, &raw) {
-            Ok(d) => derived = d,
+            Ok(d) => {
+                // evalexpr accepts some incomplete expressions ("w_w +"): evaluate each
+                // once at the base point so that they fail here, not in every row.
+                if let Some(b) = &base {
+                    let mut x = b.values.clone();
+                    for (pi, v) in &constants {
+                        x[*pi] = *v;
+                    }
+                    for dv in &d {
+                        match dv.eval(registry, &x) {
+                            Ok(v) => x[dv.param] = v,
+                            Err(e) => {
+                                let span = raw
+                                    .iter()
+                                    .find(|r| r.0 == dv.param)
+                                    .map(|r| r.2.clone())
+                                    .unwrap_or(0..0);
+                                src.error(span, &format!("derived.{}", registry.specs[dv.param].key), format!("the expression cannot be evaluated at the base point: {e}"), "write a complete arithmetic expression over parameter keys, e.g. \"2.0 + 4 * 0.06925 * w_w / 0.00762\"");
+                            }
+                        }
+                    }
+                }
+                derived = d
+            }
             Err(errs) => {
                 for (span, key, msg, help) in errs {
                     src.error(span, &key, msg, help);
@@ -756,27 +810,28 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
                     }
                     "grid" => {
                         known.push("points");
+                        let pts_span = t.table.get("points").map(|v| v.span()).unwrap_or_else(|| kspan.clone());
                         let pts: Vec<u64> = t.numbers(&mut src, "points").unwrap_or_default().iter().map(|(v, _)| *v as u64).collect();
                         if pts.len() != d || !(1..=2).contains(&d) {
-                            src.error(kspan.clone(), "design.points", format!("a grid needs one point count per varied parameter (1 or 2 of them); {d} varied, {} counts given", pts.len()), "vary one or two parameters and give points = [n] or [n1, n2]");
+                            src.error(pts_span.clone(), "design.points", format!("a grid needs one point count per varied parameter (1 or 2 of them); {d} varied, {} counts given", pts.len()), "vary one or two parameters and give points = [n] or [n1, n2]");
                         }
                         if pts.iter().any(|p| *p < 2) {
-                            src.error(kspan.clone(), "design.points", "each grid dimension needs at least 2 points", "give counts >= 2");
+                            src.error(pts_span, "design.points", "each grid dimension needs at least 2 points", "give counts >= 2");
                         }
                         DesignSpec::Grid { points: pts }
                     }
                     "morris" => {
                         known.extend(["trajectories", "levels"]);
                         let r = t.unsigned(&mut src, "trajectories").map(|v| v.0).unwrap_or(10);
-                        let levels = t.unsigned(&mut src, "levels").map(|v| v.0).unwrap_or(4);
+                        let (levels, lspan) = t.unsigned(&mut src, "levels").unwrap_or((4, kspan.clone()));
                         if levels < 2 || levels % 2 == 1 {
-                            src.error(kspan.clone(), "design.levels", format!("levels must be an even number >= 2, got {levels}"), "use levels = 4");
+                            src.error(lspan, "design.levels", format!("levels must be an even number >= 2, got {levels}"), "use levels = 4");
                         }
                         DesignSpec::Morris { trajectories: r as u32, levels: levels as u32 }
                     }
                     _ => DesignSpec::Local,
                 };
-                if !matches!(design, DesignSpec::Local | DesignSpec::Grid { .. }) && d == 0 {
+                if !matches!(design, DesignSpec::Local | DesignSpec::Grid { .. }) && vary_keys == 0 {
                     src.error(kspan.clone(), "design.kind", format!("a {k} design needs at least one varied parameter"), "add distributions under [vary], or use kind = \"local\"");
                 }
                 if matches!(design, DesignSpec::MonteCarlo { .. } | DesignSpec::LatinHypercube { .. } | DesignSpec::Sobol { .. } | DesignSpec::Saltelli { .. }) {

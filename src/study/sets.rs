@@ -15,6 +15,7 @@
 
 use super::diag::{Diagnostic, Source, Table};
 use crate::params::Registry;
+use crate::params::wong::{SoilForm, form_of_registry};
 use std::path::Path;
 
 /// A unit a file may use: its tag, the SI unit it converts to, and the factor.
@@ -130,6 +131,80 @@ const UNITS: &[Unit] = &[
         si: "rad/s",
         factor: 1.0,
     },
+    // Added for the wong-reece presets and measurements.
+    Unit {
+        tag: "rpm",
+        si: "rad/s",
+        factor: std::f64::consts::PI / 30.0,
+    },
+    Unit {
+        tag: "mm/s",
+        si: "m/s",
+        factor: 1e-3,
+    },
+    Unit {
+        tag: "kN",
+        si: "N",
+        factor: 1e3,
+    },
+    Unit {
+        tag: "lbf",
+        si: "N",
+        factor: 4.448_221_615_260_5,
+    },
+    Unit {
+        tag: "lb/in^2",
+        si: "Pa",
+        factor: 6_894.757_293_168,
+    },
+    // Pressure-sinkage moduli. Bekker's k_c and k_phi carry n in their units; a factor of
+    // 1e3 converts kN to N whatever n is. Inch-pound Bekker moduli would need n to convert
+    // and are not accepted.
+    Unit {
+        tag: "N/m^(n+1)",
+        si: "N/m^(n+1)",
+        factor: 1.0,
+    },
+    Unit {
+        tag: "kN/m^(n+1)",
+        si: "N/m^(n+1)",
+        factor: 1e3,
+    },
+    Unit {
+        tag: "N/m^(n+2)",
+        si: "N/m^(n+2)",
+        factor: 1.0,
+    },
+    Unit {
+        tag: "kN/m^(n+2)",
+        si: "N/m^(n+2)",
+        factor: 1e3,
+    },
+    Unit {
+        tag: "Pa/m",
+        si: "Pa/m",
+        factor: 1.0,
+    },
+    Unit {
+        tag: "kPa/m",
+        si: "Pa/m",
+        factor: 1e3,
+    },
+    Unit {
+        tag: "N/m^3",
+        si: "Pa/m",
+        factor: 1.0,
+    },
+    Unit {
+        tag: "kN/m^3",
+        si: "Pa/m",
+        factor: 1e3,
+    },
+    Unit {
+        tag: "lb/in^3",
+        si: "Pa/m",
+        factor: 4.448_221_615_260_5 / (0.0254 * 0.0254 * 0.0254),
+    },
 ];
 
 /// Convert `value` given in unit `tag` to the SI unit `si`. Err lists the accepted tags.
@@ -164,6 +239,32 @@ pub struct SetFile {
     pub model: String,
     pub source: String,
     pub values: Vec<SetValue>,
+    /// The pressure-sinkage form the set is written in (`form = "bekker"`, `"reece"` or
+    /// `"reece-k"` under `[set]`), if it declares one.
+    pub form: Option<SoilForm>,
+}
+
+/// The single soil form of several parameter sets, or an error naming two sets that mix
+/// forms (sets without a `form` tag are compatible with any).
+pub fn combined_form(sets: &[SetFile]) -> Result<Option<SoilForm>, String> {
+    let mut found: Option<(SoilForm, &str)> = None;
+    for s in sets {
+        if let Some(f) = s.form {
+            match found {
+                Some((g, other)) if g != f => {
+                    return Err(format!(
+                        "parameter sets mix soil forms: `{other}` is {} form, `{}` is {} form: use sets of one form (the model's `form` option)",
+                        g.tag(),
+                        s.name,
+                        f.tag()
+                    ));
+                }
+                None => found = Some((f, &s.name)),
+                _ => {}
+            }
+        }
+    }
+    Ok(found.map(|f| f.0))
 }
 
 /// Read a set file's text for `registry`. Unknown parameters and units that do not fit
@@ -177,6 +278,8 @@ pub fn parse_set(path: &Path, text: &str, registry: Registry) -> Result<SetFile,
     let mut name = String::new();
     let mut model = String::new();
     let mut source = String::new();
+    let mut form: Option<(SoilForm, std::ops::Range<usize>)> = None;
+    let model_form = form_of_registry(registry);
     if let Some(mut set) = top.table(&mut src, "set") {
         name = set
             .string(&mut src, "name")
@@ -188,6 +291,17 @@ pub fn parse_set(path: &Path, text: &str, registry: Registry) -> Result<SetFile,
             .unwrap_or_default();
         let _ = set.string(&mut src, "description");
         let _ = set.string(&mut src, "kind");
+        if let Some((f, span)) = set.string(&mut src, "form") {
+            match SoilForm::from_tag(&f) {
+                Some(f) => form = Some((f, span)),
+                None => src.error(
+                    span,
+                    "set.form",
+                    format!("unknown soil form `{f}`"),
+                    "use \"bekker\" (p = (k_c/b + k_phi)·z^n), \"reece\" (p = (c·K_c + ρ·g·b·K_phi)·(z/b)^n) or \"reece-k\" (p = (k1 + k2·b)·(z/b)^n)",
+                ),
+            }
+        }
         if let Some((m, span)) = set.string(&mut src, "model") {
             if m != "paper-2023" && m != "wong-reece" {
                 src.error(
@@ -201,8 +315,18 @@ pub fn parse_set(path: &Path, text: &str, registry: Registry) -> Result<SetFile,
         }
         set.finish(
             &mut src,
-            &["name", "source", "description", "kind", "model"],
+            &["name", "source", "description", "kind", "model", "form"],
         );
+        if let (Some((f, span)), Some(mf)) = (&form, model_form) {
+            if *f != mf {
+                src.error(
+                    span.clone(),
+                    "set.form",
+                    format!("this set is written in the {} form but the model uses the {} form: mixing forms is an error", f.tag(), mf.tag()),
+                    format!("load {} sets, or set the model's form option to \"{}\"", mf.tag(), f.tag()),
+                );
+            }
+        }
     } else {
         src.error(
             0..0,
@@ -215,6 +339,24 @@ pub fn parse_set(path: &Path, text: &str, registry: Registry) -> Result<SetFile,
     if let Some(mut vals) = top.table(&mut src, "values") {
         for (key, kspan) in vals.keys() {
             let path_key = vals.key_path(&key);
+            if let Some(kf) = SoilForm::of_key(&key) {
+                let tag = form.as_ref().map(|f| f.0);
+                let conflict = match (tag, model_form) {
+                    (Some(t), _) if t != kf => Some((t, "this set is")),
+                    (_, Some(m)) if m != kf => Some((m, "the model uses the")),
+                    _ => None,
+                };
+                if let Some((df, whose)) = conflict {
+                    src.error(
+                        kspan,
+                        &path_key,
+                        format!("`{key}` is a {}-form modulus, but {whose} {} form: mixing forms is an error", kf.tag(), df.tag()),
+                        format!("give the {} moduli {} instead", df.tag(), df.modulus_keys().join(" and ")),
+                    );
+                    vals.mark_used(&key);
+                    continue;
+                }
+            }
             let Some(spec) = registry.get(&key) else {
                 let hint = registry
                     .suggest(&key)
@@ -327,6 +469,7 @@ pub fn parse_set(path: &Path, text: &str, registry: Registry) -> Result<SetFile,
             model,
             source,
             values,
+            form: form.map(|f| f.0),
         })
     } else {
         Err(src.diags)
@@ -353,5 +496,55 @@ mod tests {
         assert!(e[0].help.contains("mm"));
         assert_eq!(e[1].line, 6);
         assert!(e[1].help.contains("did you mean `theta_en`"));
+    }
+
+    #[test]
+    fn wong_soil_forms_are_recorded_and_not_mixed() {
+        use crate::params::wong::{SinkageInput, SlipInput, SoilForm, registry};
+        let bekker = registry(SoilForm::Bekker, SlipInput::Ratio, SinkageInput::Load);
+        let reece = registry(SoilForm::Reece, SlipInput::Ratio, SinkageInput::Load);
+        let text = "[set]\nname = \"b\"\nmodel = \"wong-reece\"\nform = \"bekker\"\n[values]\nk_c = { value = 0.99, unit = \"kN/m^(n+1)\" }\nk_phi = { value = 1528.43, unit = \"kN/m^(n+2)\" }\n";
+        let set = parse_set(Path::new("b.toml"), text, bekker).unwrap();
+        assert_eq!(set.form, Some(SoilForm::Bekker));
+        assert_eq!(set.values[0].value, 990.0);
+        // The same set for a Reece-form model: the tag and both moduli are errors.
+        let e = parse_set(Path::new("b.toml"), text, reece).unwrap_err();
+        assert!(e[0].message.contains("mixing forms"), "{e:?}");
+        assert!(
+            e.iter()
+                .any(|d| d.key == "values.k_phi" && d.help.contains("K_c and K_phi")),
+            "{e:?}"
+        );
+        // A Reece modulus inside a Bekker-tagged set.
+        let mixed = text
+            .replace("k_phi = ", "K_phi = ")
+            .replace("kN/m^(n+2)", "1");
+        let e = parse_set(Path::new("m.toml"), &mixed, bekker).unwrap_err();
+        assert!(
+            e.iter()
+                .any(|d| d.key == "values.K_phi" && d.message.contains("mixing forms")),
+            "{e:?}"
+        );
+        // Unknown tag, wrong unit for a Bekker modulus.
+        let bad = text
+            .replace("form = \"bekker\"", "form = \"bekkr\"")
+            .replace("kN/m^(n+1)", "kPa");
+        let e = parse_set(Path::new("x.toml"), &bad, bekker).unwrap_err();
+        assert!(e.iter().any(|d| d.key == "set.form"), "{e:?}");
+        assert!(
+            e.iter()
+                .any(|d| d.key == "values.k_c.unit" && d.help.contains("kN/m^(n+1)")),
+            "{e:?}"
+        );
+        // Two sets of different forms.
+        let mut other = set.clone();
+        other.name = "r".into();
+        other.form = Some(SoilForm::Reece);
+        assert!(
+            combined_form(&[set.clone(), other])
+                .unwrap_err()
+                .contains("mix soil forms")
+        );
+        assert_eq!(combined_form(&[set]).unwrap(), Some(SoilForm::Bekker));
     }
 }

@@ -1,0 +1,154 @@
+//! grouser's Parquet files read the same in pandas (pyarrow engine) and polars: builds (or
+//! reuses) the project's venv with `scripts/pyenv.sh`, runs two small studies, and runs
+//! `scripts/check_parquet.py` on their output directories. Nothing is skipped: if the venv
+//! cannot be created, the test fails with pyenv.sh's output.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{SystemTime, UNIX_EPOCH};
+
+const BIN: &str = env!("CARGO_BIN_EXE_grouser");
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(tag: &str) -> TempDir {
+        let nanos = SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .map(|d| d.as_nanos())
+            .unwrap_or(0);
+        let p =
+            std::env::temp_dir().join(format!("grouser-py-{tag}-{}-{nanos}", std::process::id()));
+        fs::create_dir_all(&p).expect("create temp dir");
+        TempDir(p)
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = fs::remove_dir_all(&self.0);
+    }
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "--- stdout\n{}\n--- stderr\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}
+
+/// The venv's python, from the last stdout line of `bash scripts/pyenv.sh`.
+fn venv_python() -> PathBuf {
+    let o = Command::new("bash")
+        .arg(root().join("scripts/pyenv.sh"))
+        .current_dir(root())
+        .stdin(Stdio::null())
+        .output()
+        .expect("run bash scripts/pyenv.sh");
+    assert!(
+        o.status.success(),
+        "scripts/pyenv.sh could not create the venv ({}):\n{}",
+        o.status,
+        text(&o)
+    );
+    let out = String::from_utf8_lossy(&o.stdout);
+    let py = PathBuf::from(out.lines().last().unwrap_or_default().trim());
+    assert!(
+        py.is_file(),
+        "pyenv.sh's last line is not the venv python: {py:?}\n{}",
+        text(&o)
+    );
+    py
+}
+
+fn run_study(study: &Path, out: &Path, want: i32) {
+    let o = Command::new(BIN)
+        .args(["run", s(study), "--out", s(out)])
+        .current_dir(out.parent().unwrap())
+        .stdin(Stdio::null())
+        .output()
+        .expect("run grouser");
+    assert_eq!(
+        o.status.code(),
+        Some(want),
+        "grouser run {}:\n{}",
+        study.display(),
+        text(&o)
+    );
+}
+
+fn check(py: &Path, dirs: &[&Path]) -> Output {
+    let mut cmd = Command::new(py);
+    cmd.arg(root().join("scripts/check_parquet.py"));
+    for d in dirs {
+        cmd.arg(d);
+    }
+    cmd.stdin(Stdio::null())
+        .output()
+        .expect("run check_parquet.py")
+}
+
+#[test]
+fn pandas_and_polars_read_grouser_files_alike() {
+    let py = venv_python();
+    let tmp = TempDir::new("interop");
+    // A Saltelli study with local.parquet, and a sweep with failed rows (null outputs).
+    let small = tmp.0.join("small");
+    let fig3 = tmp.0.join("fig3");
+    run_study(&root().join("tests/studies/small.toml"), &small, 0);
+    run_study(&root().join("studies/fig3-mass-sweep.toml"), &fig3, 3);
+
+    let o = check(&py, &[&small, &fig3]);
+    assert!(o.status.success(), "check_parquet.py failed:\n{}", text(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    for f in [
+        small.join("samples.parquet"),
+        small.join("local.parquet"),
+        fig3.join("samples.parquet"),
+    ] {
+        assert!(
+            out.contains(&format!("ok: {}", f.display())),
+            "{} not checked:\n{}",
+            f.display(),
+            text(&o)
+        );
+    }
+    assert!(out.contains("check_parquet: 3 file(s) ok"), "{}", text(&o));
+
+    // The checker fails loudly on a file without grouser's metadata (a checkpoint chunk).
+    let bare = tmp.0.join("bare");
+    fs::create_dir_all(&bare).unwrap();
+    fs::copy(
+        small.join("chunks/chunk-00000000.parquet"),
+        bare.join("samples.parquet"),
+    )
+    .unwrap();
+    let o = check(&py, &[&bare]);
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "check_parquet.py must reject a file without metadata:\n{}",
+        text(&o)
+    );
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("grouser.study_hash"),
+        "{}",
+        text(&o)
+    );
+
+    // And on a directory with no Parquet files at all.
+    let empty = tmp.0.join("empty");
+    fs::create_dir_all(&empty).unwrap();
+    let o = check(&py, &[&empty]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+}
