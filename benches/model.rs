@@ -1,15 +1,50 @@
-//! scratch
+//! Benchmarks of the `paper-2023` model (issue 2, "Speed"):
+//!
+//! * `paper/eval/{literal,best_supported}`: one evaluation at the paper's reference point
+//!   (Tables I–II), through `Model::evaluate` (domain check, fast path, finiteness check);
+//!   `paper/eval_generic/...` is the same through the generic (AD-capable) path only.
+//! * `paper/batch_1m/{literal,best_supported}`: 1,000,000 evaluations at varied points (s in
+//!   [0.05, 0.3] and θ_en in [0.07, 0.11], the reference study's ranges, by two
+//!   low-discrepancy sequences), reported as elements per second.
+//! * `paper/eq17/{literal,best_supported}`: the whole local analysis (`local_analysis` with
+//!   the default `LocalOptions`: AD and central differences of every output, and the
+//!   paper's Eq. 17 loop, 1000 iterations, for output p) over all 22 parameters.
+//!
+//! Before the timings it prints the accuracy the model runs at: the worst relative error of
+//! F_n, F_τx and p at the default node count against a 400-node reference, over the
+//! quadrature test's points and 2000 points spread over the reference study's ranges.
+//!
+//! Run: `cargo bench --bench model` (add `-- --quick` for a faster, rougher run).
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use grouser::analysis::local::{LocalOptions, local_analysis};
 use grouser::model::Model;
-use grouser::model::paper::{PaperModel, PaperOptions, REFERENCE, out};
+use grouser::model::paper::{DEFAULT_NODES, PaperModel, PaperOptions, REFERENCE, out};
 use grouser::params::paper::idx;
-use std::time::Instant;
-fn eval(m: &PaperModel, x: &[f64]) -> Vec<f64> {
-    let mut o = vec![0.0; 14];
-    m.evaluate(x, &mut o).unwrap();
-    o
+use std::hint::black_box;
+
+fn presets() -> [(&'static str, PaperOptions); 2] {
+    [
+        ("literal", PaperOptions::literal()),
+        ("best_supported", PaperOptions::best_supported()),
+    ]
 }
-fn main() {
-    let mut points = vec![REFERENCE.to_vec()];
+
+/// Fractional part of i·g (an additive low-discrepancy sequence).
+fn frac(i: u64, g: f64) -> f64 {
+    (i as f64 * g).fract()
+}
+
+/// Point i of the batch: the reference point with s and θ_en varied.
+fn batch_point(x: &mut [f64], i: u64) {
+    x[idx::S] = 0.05 + 0.25 * frac(i, 0.618_033_988_749_894_9);
+    x[idx::THETA_EN] = 0.07 + 0.04 * frac(i, 0.414_213_562_373_095_1);
+}
+
+/// Points for the accuracy report: the quadrature test's points and a spread over the
+/// ranges of `studies/reference.toml`.
+fn accuracy_points() -> Vec<Vec<f64>> {
+    let mut pts = vec![REFERENCE.to_vec()];
     for (k, v) in [
         (idx::THETA_EN, 0.5),
         (idx::N0, 0.5),
@@ -20,65 +55,140 @@ fn main() {
         (idx::THETA_EX, -0.08),
         (idx::K_X, 0.005),
         (idx::BETA, 0.3),
-        (idx::THETA_EN, 0.07),
-        (idx::THETA_EN, 0.11),
-        (idx::S, 0.05),
-        (idx::S, 0.3),
-        (idx::N0, 1.2),
-        (idx::N0, 1.6),
-        (idx::PHI, 0.35),
-        (idx::PHI, 0.7),
     ] {
         let mut x = REFERENCE.to_vec();
         x[k] = v;
-        points.push(x);
+        pts.push(x);
     }
-    for opts in [PaperOptions::literal(), PaperOptions::best_supported()] {
-        let refm = PaperModel::new(PaperOptions {
-            nodes: 400,
-            ..opts.clone()
-        });
-        for n in 4..=12 {
-            let m = PaperModel::new(PaperOptions {
-                nodes: n,
-                ..opts.clone()
-            });
-            let mut worst = [0.0f64; 4];
-            let mut worst_test = 0.0f64;
-            for (pi, x) in points.iter().enumerate() {
-                let a = eval(&m, x);
-                let r = eval(&refm, x);
-                for (i, k) in [out::F_N, out::F_TX, out::F_TY, out::P]
-                    .into_iter()
-                    .enumerate()
-                {
-                    if r[k] != 0.0 {
-                        let e = ((a[k] - r[k]) / r[k]).abs();
-                        worst[i] = worst[i].max(e);
-                        if pi < 10 {
-                            worst_test = worst_test.max(e);
-                        }
-                    }
+    let r = REFERENCE;
+    for i in 0..2000u64 {
+        let mut x = REFERENCE.to_vec();
+        let g = [
+            0.754_877_666_246_692_7,
+            0.569_840_290_998_053_3,
+            0.438_579_617_261_473_4,
+            0.337_304_569_280_356_1,
+            0.259_437_506_549_946_6,
+            0.199_733_478_883_285_5,
+            0.153_739_062_567_470_8,
+            0.118_342_108_025_282_5,
+            0.091_091_279_541_636_2,
+            0.070_118_012_628_279_3,
+        ];
+        let u = |j: usize| frac(i + 1, g[j]);
+        x[idx::W_W] = 0.006 + 0.003 * u(0);
+        x[idx::H_G] = 0.010 + 0.010 * u(1);
+        x[idx::W_R] = r[idx::W_R] * (0.9 + 0.2 * u(2));
+        x[idx::PHI] = 0.35 + 0.35 * u(3);
+        x[idx::K_X] = r[idx::K_X] * (0.8 + 0.4 * u(4));
+        x[idx::RHO] = 1450.0 + 400.0 * u(5);
+        x[idx::K_P] = r[idx::K_P] * (0.8 + 0.4 * u(6));
+        x[idx::N0] = 1.2 + 0.4 * u(7);
+        x[idx::S] = 0.05 + 0.25 * u(8);
+        x[idx::THETA_EN] = 0.07 + 0.04 * u(9);
+        pts.push(x);
+    }
+    pts
+}
+
+fn report_accuracy() {
+    let pts = accuracy_points();
+    for (name, opts) in presets() {
+        let m = PaperModel::new(opts.clone());
+        let r = PaperModel::new(PaperOptions { nodes: 400, ..opts });
+        let (mut a, mut b) = (vec![0.0; 14], vec![0.0; 14]);
+        let mut worst = [0.0f64; 3];
+        for x in &pts {
+            m.evaluate(x, &mut a).unwrap();
+            r.evaluate(x, &mut b).unwrap();
+            for (w, k) in worst.iter_mut().zip([out::F_N, out::F_TX, out::P]) {
+                if b[k] != 0.0 {
+                    *w = w.max(((a[k] - b[k]) / b[k]).abs());
                 }
             }
-            println!(
-                "{:?} nodes={n} worst Fn {:.1e} Ftx {:.1e} Fty {:.1e} p {:.1e} (test pts {:.1e})",
-                opts.projection, worst[0], worst[1], worst[2], worst[3], worst_test
-            );
         }
-    }
-    let m = PaperModel::new(PaperOptions::literal());
-    let mut o = vec![0.0; 14];
-    let mut x = REFERENCE.to_vec();
-    for _ in 0..3 {
-        let t = Instant::now();
-        let mut acc = 0.0;
-        for i in 0..1_000_000u32 {
-            x[idx::S] = 0.05 + 0.25 * (i as f64 / 1e6);
-            m.evaluate(std::hint::black_box(&x), &mut o).unwrap();
-            acc += o[0];
-        }
-        let dt = t.elapsed().as_secs_f64();
-        println!("1M evals {dt:.3}s => {:.2} M/s acc {acc}", 1.0 / dt);
+        println!(
+            "accuracy {name}: nodes={DEFAULT_NODES}, worst relative error vs 400 nodes over {} points: F_n {:.1e}, F_tx {:.1e}, p {:.1e}",
+            pts.len(),
+            worst[0],
+            worst[1],
+            worst[2]
+        );
     }
 }
+
+fn bench_eval(c: &mut Criterion) {
+    report_accuracy();
+    let mut g = c.benchmark_group("paper/eval");
+    for (name, opts) in presets() {
+        let m = PaperModel::new(opts);
+        let mut o = vec![0.0; 14];
+        g.bench_function(name, |b| {
+            b.iter(|| m.evaluate(black_box(&REFERENCE), &mut o).unwrap())
+        });
+    }
+    g.finish();
+    let mut g = c.benchmark_group("paper/eval_generic");
+    for (name, opts) in presets() {
+        let m = PaperModel::new(opts);
+        let mut o = vec![0.0; 14];
+        g.bench_function(name, |b| {
+            b.iter(|| m.evaluate_generic(black_box(&REFERENCE), &mut o).unwrap())
+        });
+    }
+    g.finish();
+}
+
+fn bench_batch(c: &mut Criterion) {
+    const N: u64 = 1_000_000;
+    let mut g = c.benchmark_group("paper/batch_1m");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(N));
+    for (name, opts) in presets() {
+        let m = PaperModel::new(opts);
+        let dm: &dyn Model = &m;
+        let mut x = REFERENCE.to_vec();
+        let mut o = vec![0.0; 14];
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                let mut acc = 0.0;
+                for i in 0..N {
+                    batch_point(&mut x, i);
+                    dm.evaluate(black_box(&x), &mut o).unwrap();
+                    acc += o[out::P];
+                }
+                acc
+            })
+        });
+    }
+    g.finish();
+}
+
+fn bench_eq17(c: &mut Criterion) {
+    let mut g = c.benchmark_group("paper/eq17");
+    g.sample_size(10);
+    for (name, opts) in presets() {
+        let m = PaperModel::new(opts);
+        let evals = local_analysis(&m, &REFERENCE, &[None; 22], &LocalOptions::default())
+            .unwrap()
+            .evaluations;
+        println!(
+            "paper/eq17/{name}: {evals} model evaluations per analysis (22 parameters, 1000 iterations, output p)"
+        );
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                local_analysis(
+                    &m,
+                    black_box(&REFERENCE),
+                    &[None; 22],
+                    &LocalOptions::default(),
+                )
+                .unwrap()
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench_eval, bench_batch, bench_eq17);
+criterion_main!(benches);
