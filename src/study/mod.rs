@@ -112,8 +112,29 @@ impl DesignSpec {
                 trajectories,
                 levels,
             } => Box::new(designs::MorrisDesign::new(*trajectories, d, *levels, seed).map_err(e)?),
-            DesignSpec::Local => Box::new(designs::MonteCarlo::new(1, d.max(1), seed).map_err(e)?),
+            DesignSpec::Local => Box::new(NoRows { d }),
         })
+    }
+}
+
+/// The design of a `local` study: no sampled rows.
+struct NoRows {
+    d: usize,
+}
+
+impl Design for NoRows {
+    fn len(&self) -> u64 {
+        0
+    }
+    fn dim(&self) -> usize {
+        self.d
+    }
+    fn point(&self, _index: u64, _out: &mut [f64]) {}
+    fn block(&self, _index: u64) -> designs::Block {
+        designs::Block::Sample
+    }
+    fn name(&self) -> &'static str {
+        "local"
     }
 }
 
@@ -642,12 +663,15 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
                     if outside && !allow_outside {
                         src.error(dt.span.clone(), &kp, format!("the distribution's support [{lo}, {hi}] leaves the domain of {} ({})", spec.symbol, spec.domain), "narrow the bounds (use truncated-normal for an unbounded distribution), or set `allow_outside_domain = true` under [run] to record such rows as invalid");
                     }
+                    // n_g is an integer, unless partial grouser contact is modelled.
+                    let fractional = matches!(&model, ModelSpec::Paper(o) if o.grouser_count == GrouserCount::Fractional);
                     if spec.domain.is_integer()
                         && !dist.is_discrete()
                         && !matches!(dist, Distribution::Constant { .. })
                         && !allow_outside
+                        && !fractional
                     {
-                        src.error(dt.span.clone(), &kp, format!("{} takes integer values, but `{}` is continuous", spec.symbol, dist.kind()), "use dist = \"discrete-uniform\", or set `allow_outside_domain = true` under [run] when the model option makes non-integer values meaningful (grouser_count = \"fractional\")");
+                        src.error(dt.span.clone(), &kp, format!("{} takes integer values, but `{}` is continuous", spec.symbol, dist.kind()), "use dist = \"discrete-uniform\", or set grouser_count = \"fractional\" under [model], which makes non-integer values meaningful");
                     }
                     match dist {
                         Distribution::Constant { value } => constants.push((pi, value)),
