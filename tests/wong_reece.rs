@@ -8,7 +8,9 @@ use grouser::analysis::calibrate::{
     self, Calibration, FitParam, LmOptions, Observation, Trial, TrialMapping, error_summary,
 };
 use grouser::model::Model;
-use grouser::model::wong_reece::{SinkageError, WongReeceModel, WongReeceOptions, out, slip_from_speeds};
+use grouser::model::wong_reece::{
+    SinkageError, WongReeceModel, WongReeceOptions, out, slip_from_speeds,
+};
 use grouser::params::wong::{SinkageInput, SlipInput, SoilForm, slot};
 use grouser::params::{ParamSet, SetError};
 use grouser::study::sets::parse_set;
@@ -19,11 +21,19 @@ fn root() -> PathBuf {
 }
 
 fn model(form: SoilForm, sinkage: SinkageInput) -> WongReeceModel {
-    WongReeceModel::new(WongReeceOptions { form, sinkage, ..Default::default() })
+    WongReeceModel::new(WongReeceOptions {
+        form,
+        sinkage,
+        ..Default::default()
+    })
 }
 
 /// Base point from set files plus inline values (SI), as a study would assemble it.
-fn base_point(m: &WongReeceModel, files: &[&str], inline: &[(&str, f64)]) -> Result<Vec<f64>, Vec<SetError>> {
+fn base_point(
+    m: &WongReeceModel,
+    files: &[&str],
+    inline: &[(&str, f64)],
+) -> Result<Vec<f64>, Vec<SetError>> {
     let reg = m.registry();
     let mut entries: Vec<(String, f64, Option<f64>, String)> = Vec::new();
     for f in files {
@@ -42,13 +52,25 @@ fn base_point(m: &WongReeceModel, files: &[&str], inline: &[(&str, f64)]) -> Res
 }
 
 const ISHIGAMI_WHEEL: &[(&str, f64)] = &[
-    ("w_r", 0.09), ("w_w", 0.11), ("h_g", 0.0), ("n_g", 0.0), ("lambda_s", 0.0), ("g", 9.81),
-    ("s", 0.0), ("beta", 0.0), ("W", 64.68),
+    ("w_r", 0.09),
+    ("w_w", 0.11),
+    ("h_g", 0.0),
+    ("n_g", 0.0),
+    ("lambda_s", 0.0),
+    ("g", 9.81),
+    ("s", 0.0),
+    ("beta", 0.0),
+    ("W", 64.68),
 ];
 
 fn ishigami() -> (WongReeceModel, Vec<f64>) {
     let m = model(SoilForm::Bekker, SinkageInput::Load);
-    let x = base_point(&m, &["data/soils/ishigami-2007-regolith.toml"], ISHIGAMI_WHEEL).unwrap();
+    let x = base_point(
+        &m,
+        &["data/soils/ishigami-2007-regolith.toml"],
+        ISHIGAMI_WHEEL,
+    )
+    .unwrap();
     (m, x)
 }
 
@@ -60,8 +82,18 @@ fn zoo() -> Vec<(&'static str, WongReeceModel, Vec<f64>)> {
     let m = model(SoilForm::Bekker, SinkageInput::Load);
     let x = base_point(
         &m,
-        &["data/measurements/pavlov-johnson-grouser-wheel.toml", "data/soils/pavlov-johnson-testbed.toml"],
-        &[("s", 0.0), ("beta", 0.0), ("W", 24.0), ("a1", 0.4), ("a2", 0.2), ("kappa_ex", 0.5)],
+        &[
+            "data/measurements/pavlov-johnson-grouser-wheel.toml",
+            "data/soils/pavlov-johnson-testbed.toml",
+        ],
+        &[
+            ("s", 0.0),
+            ("beta", 0.0),
+            ("W", 24.0),
+            ("a1", 0.4),
+            ("a2", 0.2),
+            ("kappa_ex", 0.5),
+        ],
     )
     .unwrap();
     v.push(("pavlov-testbed", m, x));
@@ -69,7 +101,18 @@ fn zoo() -> Vec<(&'static str, WongReeceModel, Vec<f64>)> {
     let x = base_point(
         &m,
         &["data/soils/mars-sand-reece.toml"],
-        &[("w_r", 0.1), ("w_w", 0.08), ("h_g", 0.008), ("n_g", 24.0), ("lambda_s", 0.5), ("g", 3.71), ("s", 0.0), ("beta", 0.0), ("W", 6.0), ("kappa_ex", 0.3)],
+        &[
+            ("w_r", 0.1),
+            ("w_w", 0.08),
+            ("h_g", 0.008),
+            ("n_g", 24.0),
+            ("lambda_s", 0.5),
+            ("g", 3.71),
+            ("s", 0.0),
+            ("beta", 0.0),
+            ("W", 6.0),
+            ("kappa_ex", 0.3),
+        ],
     )
     .unwrap();
     v.push(("mars-sand-reece", m, x));
@@ -77,7 +120,19 @@ fn zoo() -> Vec<(&'static str, WongReeceModel, Vec<f64>)> {
     let x = base_point(
         &m,
         &["data/soils/wong-reece-1967-compact-sand.toml"],
-        &[("w_r", 0.627), ("w_w", 0.152), ("h_g", 0.0), ("n_g", 0.0), ("lambda_s", 0.0), ("g", 9.81), ("rho", 1600.0), ("s", 0.0), ("beta", 0.0), ("W", 9000.0), ("kappa_ex", 0.0)],
+        &[
+            ("w_r", 0.627),
+            ("w_w", 0.152),
+            ("h_g", 0.0),
+            ("n_g", 0.0),
+            ("lambda_s", 0.0),
+            ("g", 9.81),
+            ("rho", 1600.0),
+            ("s", 0.0),
+            ("beta", 0.0),
+            ("W", 9000.0),
+            ("kappa_ex", 0.0),
+        ],
     )
     .unwrap();
     v.push(("wong-reece-1967-compact", m, x));
@@ -107,7 +162,10 @@ fn lateral_force_vanishes_at_zero_slip_and_slip_angle() {
         let fy = eval(&m, &x)[out::F_Y];
         set(&m, &mut x, "beta", -0.1);
         let fy_neg = eval(&m, &x)[out::F_Y];
-        assert!(fy > 0.0 && (fy + fy_neg).abs() < 1e-9 * fy, "{name}: F_y(β) = {fy}, F_y(−β) = {fy_neg}");
+        assert!(
+            fy > 0.0 && (fy + fy_neg).abs() < 1e-9 * fy,
+            "{name}: F_y(β) = {fy}, F_y(−β) = {fy_neg}"
+        );
     }
 }
 
@@ -120,7 +178,10 @@ fn drawbar_pull_is_continuous_across_zero_slip() {
         };
         let (dm, d0, dp) = (at(-1e-9), at(0.0), at(1e-9));
         let scale = d0.abs().max(1.0);
-        assert!((dp - d0).abs() < 1e-6 * scale && (d0 - dm).abs() < 1e-6 * scale, "{name}: DP {dm} | {d0} | {dp}");
+        assert!(
+            (dp - d0).abs() < 1e-6 * scale && (d0 - dm).abs() < 1e-6 * scale,
+            "{name}: DP {dm} | {d0} | {dp}"
+        );
         // and the two branches of Eq. 6 give the same s at v = rω
         assert_eq!(slip_from_speeds(1.0, 10.0, 0.1), 0.0);
     }
@@ -141,7 +202,10 @@ fn torque_is_nonnegative_when_driving() {
 #[test]
 fn load_increases_with_entry_angle() {
     for form in SoilForm::ALL {
-        let (_, mload, xload) = zoo().into_iter().find(|z| z.1.options.form == form).unwrap();
+        let (_, mload, xload) = zoo()
+            .into_iter()
+            .find(|z| z.1.options.form == form)
+            .unwrap();
         let m = model(form, SinkageInput::EntryAngle);
         // same point with θ_en in place of W
         let mut x = vec![0.0; m.registry().len()];
@@ -175,12 +239,26 @@ fn inverse_solve_matches_the_load_and_the_forward_model() {
                 set(&m, &mut x, "s", s);
                 set(&m, &mut x, "W", w0 * f);
                 let o = eval(&m, &x);
-                assert!(((o[out::W] - w0 * f) / (w0 * f)).abs() < 1e-9, "{name} s={s}: W {} vs {}", o[out::W], w0 * f);
+                assert!(
+                    ((o[out::W] - w0 * f) / (w0 * f)).abs() < 1e-9,
+                    "{name} s={s}: W {} vs {}",
+                    o[out::W],
+                    w0 * f
+                );
                 // the forward model at the solved entry angle carries the load
-                let mut xf: Vec<f64> = fwd.registry().specs.iter().map(|sp| m.registry().index(sp.key).map(|j| x[j]).unwrap_or(0.0)).collect();
+                let mut xf: Vec<f64> = fwd
+                    .registry()
+                    .specs
+                    .iter()
+                    .map(|sp| m.registry().index(sp.key).map(|j| x[j]).unwrap_or(0.0))
+                    .collect();
                 set(&fwd, &mut xf, "theta_en", o[out::THETA_EN]);
                 let of = eval(&fwd, &xf);
-                assert!(((of[out::W] - w0 * f) / (w0 * f)).abs() < 1e-9, "{name} s={s}: forward W {}", of[out::W]);
+                assert!(
+                    ((of[out::W] - w0 * f) / (w0 * f)).abs() < 1e-9,
+                    "{name} s={s}: forward W {}",
+                    of[out::W]
+                );
                 assert_eq!(of[out::DP], o[out::DP]);
             }
         }
@@ -206,13 +284,19 @@ fn sinkage_solve_costs_at_most_20_plain_evaluations() {
                         total += k;
                         n += 1;
                     }
-                    Err(e) => assert!(e.to_string().contains("no equilibrium"), "{name} s={s}: {e}"),
+                    Err(e) => assert!(
+                        e.to_string().contains("no equilibrium"),
+                        "{name} s={s}: {e}"
+                    ),
                 }
             }
         }
     }
     assert!(n > 100, "{n} solved points");
-    eprintln!("sinkage solve: mean {:.1}, worst {worst} plain evaluations over {n} points", total as f64 / n as f64);
+    eprintln!(
+        "sinkage solve: mean {:.1}, worst {worst} plain evaluations over {n} points",
+        total as f64 / n as f64
+    );
 }
 
 #[test]
@@ -221,7 +305,12 @@ fn no_equilibrium_is_a_typed_error() {
     set(&m, &mut x, "W", 1e7);
     let p = m.canonical(&x);
     match m.solve_entry_angle(&p) {
-        Err(SinkageError::NoEquilibrium { load, max_load, max_entry_angle, .. }) => {
+        Err(SinkageError::NoEquilibrium {
+            load,
+            max_load,
+            max_entry_angle,
+            ..
+        }) => {
             assert_eq!(load, 1e7);
             assert!(max_load < load && max_entry_angle > 1.5);
         }
@@ -235,20 +324,41 @@ fn no_equilibrium_is_a_typed_error() {
 
 #[test]
 fn slip_from_speeds_has_both_branches() {
-    let m = WongReeceModel::new(WongReeceOptions { form: SoilForm::Bekker, slip: SlipInput::Kinematic, ..Default::default() });
+    let m = WongReeceModel::new(WongReeceOptions {
+        form: SoilForm::Bekker,
+        slip: SlipInput::Kinematic,
+        ..Default::default()
+    });
     let (mr, xr) = ishigami();
     let r = 0.09;
-    for (v, omega, s) in [(0.01, 0.2, 1.0 - 0.01 / (0.09 * 0.2)), (0.01, 0.1, 0.09 * 0.1 / 0.01 - 1.0), (0.009, 0.1, 0.0), (0.01, 0.0, -1.0)] {
-        let mut x: Vec<f64> = m.registry().specs.iter().map(|sp| mr.registry().index(sp.key).map(|j| xr[j]).unwrap_or(0.0)).collect();
+    for (v, omega, s) in [
+        (0.01, 0.2, 1.0 - 0.01 / (0.09 * 0.2)),
+        (0.01, 0.1, 0.09 * 0.1 / 0.01 - 1.0),
+        (0.009, 0.1, 0.0),
+        (0.01, 0.0, -1.0),
+    ] {
+        let mut x: Vec<f64> = m
+            .registry()
+            .specs
+            .iter()
+            .map(|sp| mr.registry().index(sp.key).map(|j| xr[j]).unwrap_or(0.0))
+            .collect();
         set(&m, &mut x, "v", v);
         set(&m, &mut x, "omega", omega);
         let o = eval(&m, &x);
-        assert!((o[out::S] - s).abs() < 1e-15, "v={v} ω={omega}: s = {} vs {s}", o[out::S]);
+        assert!(
+            (o[out::S] - s).abs() < 1e-15,
+            "v={v} ω={omega}: s = {} vs {s}",
+            o[out::S]
+        );
         assert!((slip_from_speeds(v, omega, r) - s).abs() < 1e-15);
         let mut xs = xr.clone();
         set(&mr, &mut xs, "s", s);
         let os = eval(&mr, &xs);
-        assert!((o[out::DP] - os[out::DP]).abs() < 1e-9 * os[out::DP].abs().max(1.0), "v={v} ω={omega}");
+        assert!(
+            (o[out::DP] - os[out::DP]).abs() < 1e-9 * os[out::DP].abs().max(1.0),
+            "v={v} ω={omega}"
+        );
     }
 }
 
@@ -261,13 +371,27 @@ fn ishigami_regolith_matches_the_golden_file() {
     let (m, mut x) = ishigami();
     let mut dps = Vec::new();
     let mut zs = Vec::new();
-    for line in text.lines().filter(|l| !l.starts_with('#') && !l.starts_with("s,")) {
+    for line in text
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.starts_with("s,"))
+    {
         let f: Vec<f64> = line.split(',').map(|v| v.parse().unwrap()).collect();
         set(&m, &mut x, "s", f[0]);
         let o = eval(&m, &x);
-        for (k, col, tol) in [(out::THETA_EN, 1, 1e-8), (out::Z, 2, 1e-8), (out::DP, 4, 1e-7), (out::T, 5, 1e-7)] {
+        for (k, col, tol) in [
+            (out::THETA_EN, 1, 1e-8),
+            (out::Z, 2, 1e-8),
+            (out::DP, 4, 1e-7),
+            (out::T, 5, 1e-7),
+        ] {
             let rel = (o[k] - f[col]).abs() / f[col].abs().max(1.0);
-            assert!(rel < tol, "s={}: output {k} = {} vs golden {} ({rel:e})", f[0], o[k], f[col]);
+            assert!(
+                rel < tol,
+                "s={}: output {k} = {} vs golden {} ({rel:e})",
+                f[0],
+                o[k],
+                f[col]
+            );
         }
         dps.push(o[out::DP]);
         zs.push(o[out::Z]);
@@ -295,7 +419,10 @@ fn every_soil_preset_loads_with_its_form() {
         if !text.contains("model = \"wong-reece\"") {
             continue;
         }
-        let tag = text.lines().find_map(|l| l.strip_prefix("form = \"")).unwrap_or_else(|| panic!("{}: no form tag", p.display()));
+        let tag = text
+            .lines()
+            .find_map(|l| l.strip_prefix("form = \""))
+            .unwrap_or_else(|| panic!("{}: no form tag", p.display()));
         let form = SoilForm::from_tag(tag.trim_end_matches('"')).unwrap();
         let reg = model(form, SinkageInput::Load).registry();
         let set = parse_set(&p, &text, reg).unwrap_or_else(|d| panic!("{}: {d:?}", p.display()));
@@ -304,7 +431,11 @@ fn every_soil_preset_loads_with_its_form() {
         // each is loadable by the other forms' models only as an error
         for other in SoilForm::ALL.into_iter().filter(|f| *f != form) {
             let e = parse_set(&p, &text, model(other, SinkageInput::Load).registry()).unwrap_err();
-            assert!(e.iter().any(|d| d.message.contains("mixing forms")), "{}: {e:?}", p.display());
+            assert!(
+                e.iter().any(|d| d.message.contains("mixing forms")),
+                "{}: {e:?}",
+                p.display()
+            );
         }
         n += 1;
     }
@@ -315,24 +446,46 @@ fn every_soil_preset_loads_with_its_form() {
 fn preset_errors_are_clear() {
     let m = model(SoilForm::Bekker, SinkageInput::Load);
     // Missing parameter: Wong's table publishes no shear modulus.
-    let e = base_point(&m, &["data/soils/wong-table-2.3-dry-sand-lll.toml"], ISHIGAMI_WHEEL).unwrap_err();
+    let e = base_point(
+        &m,
+        &["data/soils/wong-table-2.3-dry-sand-lll.toml"],
+        ISHIGAMI_WHEEL,
+    )
+    .unwrap_err();
     let msgs: Vec<String> = e.iter().map(|e| e.to_string()).collect();
-    assert!(msgs.iter().any(|s| s.contains("parameter `k_x` is missing") && s.contains("unit m")), "{msgs:?}");
+    assert!(
+        msgs.iter()
+            .any(|s| s.contains("parameter `k_x` is missing") && s.contains("unit m")),
+        "{msgs:?}"
+    );
     // Wrong unit tag for a Bekker modulus.
-    let text = std::fs::read_to_string(root().join("data/soils/ishigami-2007-regolith.toml")).unwrap();
+    let text =
+        std::fs::read_to_string(root().join("data/soils/ishigami-2007-regolith.toml")).unwrap();
     let bad = text.replace("unit = \"N/m^(n+2)\"", "unit = \"kPa\"");
     let d = parse_set(Path::new("bad.toml"), &bad, m.registry()).unwrap_err();
-    assert!(d.iter().any(|d| d.key == "values.k_phi.unit" && d.help.contains("kN/m^(n+2)")), "{d:?}");
+    assert!(
+        d.iter()
+            .any(|d| d.key == "values.k_phi.unit" && d.help.contains("kN/m^(n+2)")),
+        "{d:?}"
+    );
     // Mixed forms within a set.
     let mixed = text.replace("k_phi = {", "K_phi = {");
     let d = parse_set(Path::new("mixed.toml"), &mixed, m.registry()).unwrap_err();
-    assert!(d.iter().any(|d| d.key == "values.K_phi" && d.message.contains("mixing forms")), "{d:?}");
+    assert!(
+        d.iter()
+            .any(|d| d.key == "values.K_phi" && d.message.contains("mixing forms")),
+        "{d:?}"
+    );
     // Units as published are converted: 0.80 kPa, 37.2°, 1.5 in, 20 lb/in².
     let x = ishigami().1;
     let reg = ishigami().0.registry();
     assert_eq!(x[reg.index("c").unwrap()], 800.0);
     assert!((x[reg.index("phi").unwrap()] - 37.2f64.to_radians()).abs() < 1e-15);
-    let (_, mk, xk) = zoo().into_iter().find(|z| z.0 == "wong-reece-1967-compact").map(|z| (z.0, z.1, z.2)).unwrap();
+    let (_, mk, xk) = zoo()
+        .into_iter()
+        .find(|z| z.0 == "wong-reece-1967-compact")
+        .map(|z| (z.0, z.1, z.2))
+        .unwrap();
     assert!((xk[mk.registry().index("k_x").unwrap()] - 0.0381).abs() < 1e-12);
     assert!((xk[mk.registry().index("k1").unwrap()] - 20.0 * 6894.757293168).abs() < 1e-6);
 }
@@ -341,7 +494,9 @@ fn preset_errors_are_clear() {
 // Calibration against the measured grousered wheel
 
 fn trials() -> Vec<Trial> {
-    let text = std::fs::read_to_string(root().join("data/measurements/pavlov-johnson-single-wheel.csv")).unwrap();
+    let text =
+        std::fs::read_to_string(root().join("data/measurements/pavlov-johnson-single-wheel.csv"))
+            .unwrap();
     calibrate::parse_single_wheel_csv(&text).unwrap()
 }
 
@@ -368,8 +523,18 @@ fn setup(wheel: &str) -> Setup {
     let m = model(SoilForm::Bekker, SinkageInput::Load);
     let base = base_point(
         &m,
-        &[&format!("data/measurements/pavlov-johnson-{wheel}-wheel.toml"), "data/soils/pavlov-johnson-testbed.toml"],
-        &[("s", 0.0), ("beta", 0.0), ("W", 24.0), ("a1", 0.4), ("a2", 0.2), ("kappa_ex", 0.5)],
+        &[
+            &format!("data/measurements/pavlov-johnson-{wheel}-wheel.toml"),
+            "data/soils/pavlov-johnson-testbed.toml",
+        ],
+        &[
+            ("s", 0.0),
+            ("beta", 0.0),
+            ("W", 24.0),
+            ("a1", 0.4),
+            ("a2", 0.2),
+            ("kappa_ex", 0.5),
+        ],
     )
     .unwrap();
     let reg = m.registry();
@@ -377,22 +542,44 @@ fn setup(wheel: &str) -> Setup {
         .iter()
         .map(|&(k, low, high)| {
             let param = reg.index(k).unwrap();
-            FitParam { param, low, high, start: base[param].clamp(low, high) }
+            FitParam {
+                param,
+                low,
+                high,
+                start: base[param].clamp(low, high),
+            }
         })
         .collect();
-    Setup { model: m, base, fit }
+    Setup {
+        model: m,
+        base,
+        fit,
+    }
 }
 
-fn select<'a>(t: &'a [Trial], wheel: &str, beta: f64, keep: impl Fn(&Trial) -> bool) -> Vec<&'a Trial> {
-    t.iter().filter(|t| t.wheel == wheel && t.beta_deg == beta && keep(t)).collect()
+fn select<'a>(
+    t: &'a [Trial],
+    wheel: &str,
+    beta: f64,
+    keep: impl Fn(&Trial) -> bool,
+) -> Vec<&'a Trial> {
+    t.iter()
+        .filter(|t| t.wheel == wheel && t.beta_deg == beta && keep(t))
+        .collect()
 }
 
 fn driving(t: &Trial) -> bool {
     t.vry_mm_s >= 10.0
 }
 
-const DP_ONLY: TrialMapping = TrialMapping { sigma_dp: Some(0.33), sigma_z: None };
-const BOTH: TrialMapping = TrialMapping { sigma_dp: Some(0.33), sigma_z: Some(0.001) };
+const DP_ONLY: TrialMapping = TrialMapping {
+    sigma_dp: Some(0.33),
+    sigma_z: None,
+};
+const BOTH: TrialMapping = TrialMapping {
+    sigma_dp: Some(0.33),
+    sigma_z: Some(0.001),
+};
 
 fn run(s: &Setup, obs: &[Observation]) -> Calibration {
     calibrate::calibrate(&s.model, &s.base, obs, &s.fit, &LmOptions::default()).unwrap()
@@ -409,11 +596,18 @@ fn calibration_on_the_grousered_wheel_meets_the_acceptance() {
     assert!(c.converged, "stopped by {}", c.stop);
     let (rms, max, n) = error_summary(&c.residuals, out::DP);
     assert_eq!(n, 15);
-    eprintln!("DP rms {rms:.4} N, max {max:.4} N, values {:?}, stop {} after {} iterations", c.values, c.stop, c.iterations);
+    eprintln!(
+        "DP rms {rms:.4} N, max {max:.4} N, values {:?}, stop {} after {} iterations",
+        c.values, c.stop, c.iterations
+    );
     assert!(rms <= 0.5, "RMS DP error {rms} N > 0.5 N");
     assert!(max <= 1.0, "max DP error {max} N > 1.0 N");
     for (j, &(k, low, high)) in FIT.iter().enumerate() {
-        assert!(low <= c.values[j] && c.values[j] <= high, "{k} = {} outside [{low}, {high}]", c.values[j]);
+        assert!(
+            low <= c.values[j] && c.values[j] <= high,
+            "{k} = {} outside [{low}, {high}]",
+            c.values[j]
+        );
     }
     // Reproducible from the fixed start.
     let c2 = run(&s, &obs);
@@ -431,15 +625,27 @@ fn calibration_on_the_grousered_wheel_meets_the_acceptance() {
 
 fn fmt_fit(s: &Setup, c: &Calibration) -> String {
     let reg = s.model.registry();
-    let mut o = String::from("| parameter | start | fitted | std. error | bounds |\n|---|---|---|---|---|\n");
+    let mut o = String::from(
+        "| parameter | start | fitted | std. error | bounds |\n|---|---|---|---|---|\n",
+    );
     for (j, &p) in c.params.iter().enumerate() {
         let k = reg.specs[p].key;
-        let (f, unit) = if k == "phi" { (180.0 / std::f64::consts::PI, "°") } else if k == "c" { (1e-3, " kPa") } else if k == "k_x" { (1e3, " mm") } else { (1.0, "") };
+        let (f, unit) = if k == "phi" {
+            (180.0 / std::f64::consts::PI, "°")
+        } else if k == "c" {
+            (1e-3, " kPa")
+        } else if k == "k_x" {
+            (1e3, " mm")
+        } else {
+            (1.0, "")
+        };
         o += &format!(
             "| {k} | {:.4}{unit} | {:.4}{unit} | {} | [{:.3}, {:.3}]{unit}{} |\n",
             c.start[j] * f,
             c.values[j] * f,
-            c.std_errors[j].map(|e| format!("{:.3}{unit}", e * f)).unwrap_or_else(|| "— (on bound)".into()),
+            c.std_errors[j]
+                .map(|e| format!("{:.3}{unit}", e * f))
+                .unwrap_or_else(|| "— (on bound)".into()),
             c.low[j] * f,
             c.high[j] * f,
             if c.at_bound[j] { " **on bound**" } else { "" }
@@ -448,7 +654,12 @@ fn fmt_fit(s: &Setup, c: &Calibration) -> String {
     o
 }
 
-fn predict(s: &Setup, values: &[f64], sel: &[&Trial], map: &TrialMapping) -> (Vec<calibrate::Residual>, usize) {
+fn predict(
+    s: &Setup,
+    values: &[f64],
+    sel: &[&Trial],
+    map: &TrialMapping,
+) -> (Vec<calibrate::Residual>, usize) {
     let obs = calibrate::observations_from_trials(&s.model, sel, map).unwrap();
     let params: Vec<usize> = s.fit.iter().map(|f| f.param).collect();
     let mut res = Vec::new();
@@ -475,26 +686,71 @@ fn report() {
     let (rms, max, _) = error_summary(&c.residuals, out::DP);
     println!("## Fit: grousered wheel, β = 0, 15 trials, DP only (σ 0.33 N)\n");
     println!("{}", fmt_fit(&s, &c));
-    println!("RMS DP error {rms:.3} N, max {max:.3} N; χ²/dof = {:.2} (dof {}); {} iterations, stop `{}`, {} model calls, {secs:.2} s\n", 2.0 * c.cost / c.dof as f64, c.dof, c.iterations, c.stop, c.evaluations);
-    println!("| trial | slip | load N | DP measured N | DP model N | error N | sinkage measured mm | model mm |\n|---|---|---|---|---|---|---|---|");
-    let (zres, _) = predict(&s, &c.values, &sel, &TrialMapping { sigma_dp: None, sigma_z: Some(0.001) });
+    println!(
+        "RMS DP error {rms:.3} N, max {max:.3} N; χ²/dof = {:.2} (dof {}); {} iterations, stop `{}`, {} model calls, {secs:.2} s\n",
+        2.0 * c.cost / c.dof as f64,
+        c.dof,
+        c.iterations,
+        c.stop,
+        c.evaluations
+    );
+    println!(
+        "| trial | slip | load N | DP measured N | DP model N | error N | sinkage measured mm | model mm |\n|---|---|---|---|---|---|---|---|"
+    );
+    let (zres, _) = predict(
+        &s,
+        &c.values,
+        &sel,
+        &TrialMapping {
+            sigma_dp: None,
+            sigma_z: Some(0.001),
+        },
+    );
     for (i, r) in c.residuals.iter().enumerate() {
         let tr = sel[r.observation];
-        println!("| {} | {:.4} | {:.2} | {:.3} | {:.3} | {:+.3} | {:.1} | {:.1} |", i + 1, tr.slip, tr.fz_n, r.measured, r.model, r.error(), zres[i].measured * 1e3, zres[i].model * 1e3);
+        println!(
+            "| {} | {:.4} | {:.2} | {:.3} | {:.3} | {:+.3} | {:.1} | {:.1} |",
+            i + 1,
+            tr.slip,
+            tr.fz_n,
+            r.measured,
+            r.model,
+            r.error(),
+            zres[i].measured * 1e3,
+            zres[i].model * 1e3
+        );
     }
     let (zr, zm, _) = error_summary(&zres, out::Z);
-    println!("\nsinkage (not fitted): RMS error {:.1} mm, max {:.1} mm\n", zr * 1e3, zm * 1e3);
+    println!(
+        "\nsinkage (not fitted): RMS error {:.1} mm, max {:.1} mm\n",
+        zr * 1e3,
+        zm * 1e3
+    );
     println!("### Correlations (interior parameters)\n");
     let reg = s.model.registry();
     let names: Vec<&str> = c.params.iter().map(|&p| reg.specs[p].key).collect();
-    println!("| | {} |\n|---{}|", names.join(" | "), "|---".repeat(names.len()));
+    println!(
+        "| | {} |\n|---{}|",
+        names.join(" | "),
+        "|---".repeat(names.len())
+    );
     for (j, n) in names.iter().enumerate() {
-        let row: Vec<String> = (0..names.len()).map(|k| if c.correlation[j][k].is_nan() { "—".into() } else { format!("{:+.2}", c.correlation[j][k]) }).collect();
+        let row: Vec<String> = (0..names.len())
+            .map(|k| {
+                if c.correlation[j][k].is_nan() {
+                    "—".into()
+                } else {
+                    format!("{:+.2}", c.correlation[j][k])
+                }
+            })
+            .collect();
         println!("| {n} | {} |", row.join(" | "));
     }
 
     println!("\n## Held-out slips (leave one slip level out, refit on the other 12 trials)\n");
-    println!("| held-out Vry mm/s | slip | fit RMS N | held-out RMS N | held-out max N |\n|---|---|---|---|---|");
+    println!(
+        "| held-out Vry mm/s | slip | fit RMS N | held-out RMS N | held-out max N |\n|---|---|---|---|---|"
+    );
     let mut all_held = Vec::new();
     for vry in [10.0, 12.0, 20.0, 40.0, 100.0] {
         let train: Vec<&Trial> = sel.iter().copied().filter(|t| t.vry_mm_s != vry).collect();
@@ -505,22 +761,38 @@ fn report() {
         let (res, _) = predict(&s, &ch.values, &held, &DP_ONLY);
         let (hr, hm, _) = error_summary(&res, out::DP);
         all_held.extend(res);
-        println!("| {vry} | {:.2} | {fr:.3} | {hr:.3} | {hm:.3} |", held.iter().map(|t| t.slip).sum::<f64>() / held.len() as f64);
+        println!(
+            "| {vry} | {:.2} | {fr:.3} | {hr:.3} | {hm:.3} |",
+            held.iter().map(|t| t.slip).sum::<f64>() / held.len() as f64
+        );
     }
     let (ar, am, _) = error_summary(&all_held, out::DP);
     println!("| all | | | {ar:.3} | {am:.3} |");
 
     println!("\n## Braking slips (s < 0, grousered wheel, β = 0), with the fitted values\n");
     let brake = select(&t, "grouser", 0.0, |t| t.vry_mm_s < 10.0);
-    println!("| Vry mm/s | slip | load N | DP measured N | DP model N | sinkage measured mm | model mm |\n|---|---|---|---|---|---|---|");
+    println!(
+        "| Vry mm/s | slip | load N | DP measured N | DP model N | sinkage measured mm | model mm |\n|---|---|---|---|---|---|---|"
+    );
     let (bres, bfail) = predict(&s, &c.values, &brake, &BOTH);
     for r in bres.chunks(2) {
         let tr = brake[r[0].observation];
         let _ = tr;
-        println!("| {} | {:.3} | {:.2} | {:.2} | {:.2} | {:.1} | {:.1} |", tr.vry_mm_s, tr.slip, tr.fz_n, r[0].measured, r[0].model, r[1].measured * 1e3, r[1].model * 1e3);
+        println!(
+            "| {} | {:.3} | {:.2} | {:.2} | {:.2} | {:.1} | {:.1} |",
+            tr.vry_mm_s,
+            tr.slip,
+            tr.fz_n,
+            r[0].measured,
+            r[0].model,
+            r[1].measured * 1e3,
+            r[1].model * 1e3
+        );
     }
     let (br, bm, bn) = error_summary(&bres, out::DP);
-    println!("\nbraking: {bn} trials evaluated ({bfail} without equilibrium), DP RMS error {br:.2} N, max {bm:.2} N\n");
+    println!(
+        "\nbraking: {bn} trials evaluated ({bfail} without equilibrium), DP RMS error {br:.2} N, max {bm:.2} N\n"
+    );
 
     println!("## Smooth wheel (β = 0, slips 0 to 0.9)\n");
     let ss = setup("smooth");
@@ -530,11 +802,21 @@ fn report() {
     let sobs = calibrate::observations_from_trials(&ss.model, &smooth, &DP_ONLY).unwrap();
     let cs = run(&ss, &sobs);
     let (csr, csm, _) = error_summary(&cs.residuals, out::DP);
-    println!("grousered-wheel soil values on the smooth wheel (h_g = 0): DP RMS error {sr:.3} N, max {sm:.3} N ({sfail} failed)\n");
-    println!("smooth wheel fitted on its own: DP RMS error {csr:.3} N, max {csm:.3} N\n\n{}", fmt_fit(&ss, &cs));
-    println!("| slip | DP measured N | grouser-soil model N | own-fit model N |\n|---|---|---|---|");
+    println!(
+        "grousered-wheel soil values on the smooth wheel (h_g = 0): DP RMS error {sr:.3} N, max {sm:.3} N ({sfail} failed)\n"
+    );
+    println!(
+        "smooth wheel fitted on its own: DP RMS error {csr:.3} N, max {csm:.3} N\n\n{}",
+        fmt_fit(&ss, &cs)
+    );
+    println!(
+        "| slip | DP measured N | grouser-soil model N | own-fit model N |\n|---|---|---|---|"
+    );
     for (a, b) in sres.iter().zip(&cs.residuals) {
-        println!("| {:.3} | {:.3} | {:.3} | {:.3} |", smooth[a.observation].slip, a.measured, a.model, b.model);
+        println!(
+            "| {:.3} | {:.3} | {:.3} | {:.3} |",
+            smooth[a.observation].slip, a.measured, a.model, b.model
+        );
     }
 
     println!("\n## Joint fit of DP and sinkage (σ 0.33 N, 1 mm)\n");
@@ -542,7 +824,12 @@ fn report() {
     let cj = run(&s, &jobs);
     let (jr, jm, _) = error_summary(&cj.residuals, out::DP);
     let (jzr, jzm, _) = error_summary(&cj.residuals, out::Z);
-    println!("DP RMS {jr:.3} N, max {jm:.3} N; sinkage RMS {:.2} mm, max {:.2} mm\n\n{}", jzr * 1e3, jzm * 1e3, fmt_fit(&s, &cj));
+    println!(
+        "DP RMS {jr:.3} N, max {jm:.3} N; sinkage RMS {:.2} mm, max {:.2} mm\n\n{}",
+        jzr * 1e3,
+        jzm * 1e3,
+        fmt_fit(&s, &cj)
+    );
 
     println!("\n## Sinkage solve cost\n");
     let fwd = model(SoilForm::Bekker, SinkageInput::EntryAngle);
@@ -558,7 +845,18 @@ fn report() {
         set(&s.model, &mut xi, "W", tr.fz_n);
         counts.push(s.model.evaluate_counted(&xi, &mut o).unwrap());
     }
-    let xf: Vec<f64> = fwd.registry().specs.iter().map(|sp| s.model.registry().index(sp.key).map(|j| x[j]).unwrap_or(0.4)).collect();
+    let xf: Vec<f64> = fwd
+        .registry()
+        .specs
+        .iter()
+        .map(|sp| {
+            s.model
+                .registry()
+                .index(sp.key)
+                .map(|j| x[j])
+                .unwrap_or(0.4)
+        })
+        .collect();
     let reps = 20000;
     let t1 = std::time::Instant::now();
     for i in 0..reps {
@@ -574,7 +872,16 @@ fn report() {
         s.model.evaluate(&xi, &mut o).unwrap();
     }
     let solved = t2.elapsed().as_secs_f64() / reps as f64;
-    println!("evaluations per solve over the 15 calibration trials: {:?}; mean {:.1}", counts, counts.iter().sum::<usize>() as f64 / counts.len() as f64);
-    println!("plain evaluation (θ_en given) {:.2} µs, evaluation with the solve {:.2} µs: {:.1} plain evaluations", plain * 1e6, solved * 1e6, solved / plain);
+    println!(
+        "evaluations per solve over the 15 calibration trials: {:?}; mean {:.1}",
+        counts,
+        counts.iter().sum::<usize>() as f64 / counts.len() as f64
+    );
+    println!(
+        "plain evaluation (θ_en given) {:.2} µs, evaluation with the solve {:.2} µs: {:.1} plain evaluations",
+        plain * 1e6,
+        solved * 1e6,
+        solved / plain
+    );
     let _ = slot::COUNT;
 }

@@ -85,7 +85,7 @@ def forces(p, theta_en):
         return rb * (r - h * math.cos(th))
 
     def integ(f):
-        kw = dict(epsabs=0.0, epsrel=1e-13, limit=400)
+        kw = dict(epsabs=0.0, epsrel=1e-12, limit=400)
         return quad(f, theta_ex, theta_m, **kw)[0] + quad(f, theta_m, theta_en, **kw)[0]
 
     s_cos = integ(lambda t: sigma(t) * math.cos(t))
