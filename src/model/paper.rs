@@ -632,7 +632,7 @@ mod fast {
     use std::f64::consts::{FRAC_PI_4, PI};
 
     /// Lanes per block.
-    pub const W: usize = 8;
+    pub const W: usize = 4;
 
     /// A quadrature rule in blocks of `W` lanes; padding lanes repeat node 0 with weight 0
     /// (finite wherever a real node is, contributing exactly 0).

@@ -78,17 +78,34 @@ pub fn study_metadata(study: &Study, model: &dyn Model, rows: u64) -> Vec<(Strin
     ]
 }
 
-/// Write `df` to `path` atomically: a temporary file, fsync, rename, fsync of the folder.
+/// Write `df` to `path` atomically (zstd): a temporary file, fsync, rename, fsync of the
+/// folder.
 pub fn write_atomic(
     path: &Path,
     df: &mut DataFrame,
     metadata: Option<Vec<(String, String)>>,
 ) -> io::Result<()> {
+    write_atomic_with(path, df, metadata, ParquetCompression::Zstd(None))
+}
+
+/// A checkpoint chunk: atomic like `write_atomic`, but uncompressed (it is read once, by
+/// the assembly, and deleted with the run folder; compressing it twice costs more than
+/// the disk it saves).
+fn write_checkpoint(path: &Path, df: &mut DataFrame) -> io::Result<()> {
+    write_atomic_with(path, df, None, ParquetCompression::Uncompressed)
+}
+
+fn write_atomic_with(
+    path: &Path,
+    df: &mut DataFrame,
+    metadata: Option<Vec<(String, String)>>,
+    compression: ParquetCompression,
+) -> io::Result<()> {
     let tmp = path.with_extension("parquet.tmp");
     {
         let file = File::create(&tmp)?;
         let mut w = ParquetWriter::new(&file)
-            .with_compression(ParquetCompression::Zstd(None))
+            .with_compression(compression)
             .with_key_value_metadata(metadata.map(KeyValueMetadata::from_static))
             .with_row_group_size(Some(ROW_GROUP));
         w = w.set_parallel(false);
@@ -145,7 +162,21 @@ pub fn chunk_frame(study: &Study, model: &dyn Model, ch: &ChunkResult) -> io::Re
         "sample".into(),
         ch.rows.clone().collect::<Vec<u64>>(),
     ));
-    cols.push(Column::new("block".into(), ch.block.clone()));
+    // Block labels: formatted once per distinct block, not once per row.
+    let mut labels: Vec<(crate::sampling::designs::Block, String)> = Vec::new();
+    let idx: Vec<usize> = ch
+        .block
+        .iter()
+        .map(|b| match labels.iter().position(|(k, _)| k == b) {
+            Some(i) => i,
+            None => {
+                labels.push((*b, b.label()));
+                labels.len() - 1
+            }
+        })
+        .collect();
+    let block: Vec<&str> = idx.iter().map(|&i| labels[i].1.as_str()).collect();
+    cols.push(Column::new("block".into(), block));
     for (p, v) in study.registry.specs.iter().zip(&ch.params) {
         cols.push(Column::new(p.column().as_str().into(), v.clone()));
     }
@@ -155,10 +186,7 @@ pub fn chunk_frame(study: &Study, model: &dyn Model, ch: &ChunkResult) -> io::Re
             v.clone(),
         ));
     }
-    cols.push(Column::new(
-        "status".into(),
-        ch.status.iter().map(|s| s.to_string()).collect::<Vec<_>>(),
-    ));
+    cols.push(Column::new("status".into(), ch.status.clone()));
     cols.push(Column::new("reason".into(), ch.reason.clone()));
     DataFrame::new(n, cols).map_err(pl)
 }
@@ -214,10 +242,10 @@ impl ChunkStore for ParquetChunkStore<'_> {
         fs::create_dir_all(&self.dir)?;
         if !self.study.run.trajectory_times.is_empty() {
             let mut t = trajectory_frame(self.study, self.model, ch)?;
-            write_atomic(&traj_path(&self.dir, ch.index), &mut t, None)?;
+            write_checkpoint(&traj_path(&self.dir, ch.index), &mut t)?;
         }
         let mut df = chunk_frame(self.study, self.model, ch)?;
-        write_atomic(&chunk_path(&self.dir, ch.index), &mut df, None)
+        write_checkpoint(&chunk_path(&self.dir, ch.index), &mut df)
     }
 }
 

@@ -12,7 +12,7 @@
 pub mod analyze;
 
 use crate::model::Model;
-use crate::sampling::designs::Design;
+use crate::sampling::designs::{Block, Design};
 use crate::study::Study;
 use rayon::prelude::*;
 use std::collections::BTreeSet;
@@ -29,7 +29,7 @@ pub const STATUS_DERIVED: &str = "derived_error";
 pub struct ChunkResult {
     pub index: u64,
     pub rows: Range<u64>,
-    pub block: Vec<String>,
+    pub block: Vec<Block>,
     /// One column per registry parameter.
     pub params: Vec<Vec<f64>>,
     /// One column per kept output; `None` where the row failed.
@@ -72,7 +72,7 @@ pub fn evaluate_chunk(
     let mut y = vec![0.0; all_out];
     for i in rows {
         design.point(i, &mut u);
-        res.block.push(design.block(i).label());
+        res.block.push(design.block(i));
         let outcome = study
             .point(&u, &mut x)
             .map_err(|e| (STATUS_DERIVED, e))
@@ -293,7 +293,7 @@ pub fn sample_chunk(
     let mut x = vec![0.0; np];
     for i in rows {
         design.point(i, &mut u);
-        res.block.push(design.block(i).label());
+        res.block.push(design.block(i));
         let r = study.point(&u, &mut x);
         for (col, v) in res.params.iter_mut().zip(&x) {
             col.push(*v);
