@@ -500,7 +500,7 @@ fn trials() -> Vec<Trial> {
     calibrate::parse_single_wheel_csv(&text).unwrap()
 }
 
-/// The calibration of studies/wong-calibrate-grouser.toml: Bekker form, k_c and k_phi from
+/// The calibration study of docs/wong-reece.md (wong-calibrate-grouser): Bekker form, k_c and k_phi from
 /// the source's plate tests, κ_ex = 0.5 fixed, seven parameters fitted to DP.
 pub struct Setup {
     pub model: WongReeceModel,
@@ -664,9 +664,12 @@ fn predict(
     let params: Vec<usize> = s.fit.iter().map(|f| f.param).collect();
     let mut res = Vec::new();
     let mut failed = 0;
-    for o in &obs {
+    for (i, o) in obs.iter().enumerate() {
         match calibrate::residuals(&s.model, &s.base, std::slice::from_ref(o), &params, values) {
-            Ok(r) => res.extend(r),
+            Ok(r) => res.extend(r.into_iter().map(|mut r| {
+                r.observation = i;
+                r
+            })),
             Err(_) => failed += 1,
         }
     }
@@ -747,6 +750,23 @@ fn report() {
         println!("| {n} | {} |", row.join(" | "));
     }
 
+    println!("\n### The same fit with the bounds widened (c ≤ 5 kPa, a1 ≤ 0.95, −0.5 ≤ a2)\n");
+    let mut sw = setup("grouser");
+    for f in sw.fit.iter_mut() {
+        match reg.specs[f.param].key {
+            "c" => f.high = 5000.0,
+            "a1" => f.high = 0.95,
+            "a2" => f.low = -0.5,
+            _ => {}
+        }
+    }
+    let cw = run(&sw, &obs);
+    let (wr, wm, _) = error_summary(&cw.residuals, out::DP);
+    println!(
+        "RMS DP error {wr:.3} N, max {wm:.3} N\n\n{}",
+        fmt_fit(&sw, &cw)
+    );
+
     println!("\n## Held-out slips (leave one slip level out, refit on the other 12 trials)\n");
     println!(
         "| held-out Vry mm/s | slip | fit RMS N | held-out RMS N | held-out max N |\n|---|---|---|---|---|"
@@ -777,7 +797,6 @@ fn report() {
     let (bres, bfail) = predict(&s, &c.values, &brake, &BOTH);
     for r in bres.chunks(2) {
         let tr = brake[r[0].observation];
-        let _ = tr;
         println!(
             "| {} | {:.3} | {:.2} | {:.2} | {:.2} | {:.1} | {:.1} |",
             tr.vry_mm_s,

@@ -454,7 +454,10 @@ fn check_setup(
         if fit[..i].iter().any(|g| g.param == f.param) {
             return bad(format!("`{key}` is fitted twice"));
         }
-        if !(f.low < f.high) || !f.low.is_finite() || !f.high.is_finite() {
+        if f.low.partial_cmp(&f.high) != Some(std::cmp::Ordering::Less)
+            || !f.low.is_finite()
+            || !f.high.is_finite()
+        {
             return bad(format!(
                 "`{key}`: bounds must be finite with low < high, got [{}, {}]",
                 f.low, f.high
@@ -482,7 +485,9 @@ fn check_setup(
     }
     for o in observations {
         for t in &o.targets {
-            if !(t.sigma > 0.0) || !t.measured.is_finite() {
+            if t.sigma.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
+                || !t.measured.is_finite()
+            {
                 return bad(format!(
                     "observation `{}`: every target needs a finite value and σ > 0",
                     o.label

@@ -258,28 +258,36 @@ pub struct PaperModel {
     rule: CubicRule,
     /// The same rule in lane blocks for the fast `f64` path (see `fast`).
     blocks: fast::Blocks,
+    /// The registry's per-parameter domains as closed intervals, for a quick check.
+    bounds: fast::Bounds,
 }
 
 impl PaperModel {
     pub fn new(options: PaperOptions) -> PaperModel {
         let rule = CubicRule::new(options.nodes.max(1));
         let blocks = fast::Blocks::new(&rule);
+        let bounds = fast::Bounds::new(&REGISTRY);
         PaperModel {
             options,
             rule,
             blocks,
+            bounds,
         }
     }
 
     /// Check the model's domain, parameter by parameter and the combined constraints.
     pub fn check_domain(&self, x: &[f64]) -> Result<(), Invalid> {
-        for (spec, &v) in REGISTRY.specs.iter().zip(x) {
-            if !spec.domain.contains_relaxed(v) {
-                return Err(Invalid::Domain {
-                    key: spec.key,
-                    value: v,
-                    requirement: format!("{} must be {}", spec.symbol, spec.domain),
-                });
+        // The per-parameter check by `Domain::contains_relaxed`, skipped when the
+        // equivalent interval test passes (a test checks the two agree).
+        if !self.bounds.contains(x) {
+            for (spec, &v) in REGISTRY.specs.iter().zip(x) {
+                if !spec.domain.contains_relaxed(v) {
+                    return Err(Invalid::Domain {
+                        key: spec.key,
+                        value: v,
+                        requirement: format!("{} must be {}", spec.symbol, spec.domain),
+                    });
+                }
             }
         }
         let s = x[idx::S];
@@ -629,6 +637,7 @@ impl PaperModel {
 mod fast {
     use super::{GrouserCount, PaperModel, Projection, ShearDisplacement, WheelForces};
     use crate::params::paper::idx;
+    use crate::params::{Domain, Registry};
     use std::f64::consts::{FRAC_PI_4, PI};
 
     /// Lanes per block.
@@ -653,6 +662,66 @@ mod fast {
                 w[i / W][i % W] = rule.w[i];
             }
             Blocks { u, w }
+        }
+    }
+
+    /// Each parameter's `Domain::contains_relaxed` as a closed interval [lo, hi] of
+    /// finite values (open ends moved by one ulp); NaN fails every comparison.
+    #[derive(Debug, Clone)]
+    pub struct Bounds {
+        lo: Vec<f64>,
+        hi: Vec<f64>,
+    }
+
+    fn next_up(x: f64) -> f64 {
+        if x.is_nan() || x == f64::INFINITY {
+            x
+        } else if x == 0.0 {
+            f64::from_bits(1)
+        } else if x > 0.0 {
+            f64::from_bits(x.to_bits() + 1)
+        } else {
+            f64::from_bits(x.to_bits() - 1)
+        }
+    }
+
+    fn next_down(x: f64) -> f64 {
+        -next_up(-x)
+    }
+
+    #[cfg(test)]
+    pub fn next_up_for_tests(x: f64) -> f64 {
+        next_up(x)
+    }
+
+    impl Bounds {
+        pub fn new(reg: &Registry) -> Bounds {
+            let (mut lo, mut hi) = (Vec::new(), Vec::new());
+            for spec in reg.specs {
+                let (l, h) = match spec.domain {
+                    Domain::Real => (f64::MIN, f64::MAX),
+                    Domain::Positive => (next_up(0.0), f64::MAX),
+                    Domain::NonNegative => (0.0, f64::MAX),
+                    Domain::Open(l, h) => (next_up(l), next_down(h)),
+                    Domain::ClosedOpen(l, h) => (l, next_down(h)),
+                    Domain::OpenClosed(l, h) => (next_up(l), h),
+                    Domain::IntegerAtLeast(l) => (l as f64, f64::MAX),
+                };
+                lo.push(l.max(f64::MIN));
+                hi.push(h.min(f64::MAX));
+            }
+            Bounds { lo, hi }
+        }
+
+        /// Whether every x[k] is within its interval (`x` shorter than the registry:
+        /// the missing entries count as inside, as with `zip`).
+        #[inline]
+        pub fn contains(&self, x: &[f64]) -> bool {
+            let mut ok = true;
+            for ((&v, &l), &h) in x.iter().zip(&self.lo).zip(&self.hi) {
+                ok &= (l <= v) & (v <= h);
+            }
+            ok
         }
     }
 
@@ -700,10 +769,16 @@ mod fast {
     const SIN: [f64; 9] = inv_factorials::<9>(1, 2, true);
     /// vers r = 1 − cos r = r²·(1/2! − r²/4! + ... + r^16/18!), |r| ≤ π/4.
     const VERS: [f64; 9] = inv_factorials::<9>(2, 2, true);
+    /// The same series, shortened for |r| ≤ 1/4 (truncation below 1e-17).
+    const SIN6: [f64; 6] = inv_factorials::<6>(1, 2, true);
+    const VERS6: [f64; 6] = inv_factorials::<6>(2, 2, true);
     /// exp r = Σ r^k/k!, k ≤ 13, |r| ≤ ln2/2: truncation below 5e-18.
     const EXP: [f64; 14] = inv_factorials::<14>(0, 1, false);
-    /// (e^r − 1)/r = Σ r^k/(k+1)!, k ≤ 12.
+    /// (e^r − 1)/r = Σ r^k/(k+1)!, k ≤ 12 (with range reduction, |r| ≤ ln2/2).
     const EXPM1: [f64; 13] = inv_factorials::<13>(1, 1, false);
+    /// The same series without reduction: k ≤ 12 for |x| ≤ 0.34 (truncation < 3e-17),
+    /// k ≤ 9 for |x| ≤ 1/8 (< 3e-17).
+    const EXPM1_10: [f64; 10] = inv_factorials::<10>(1, 1, false);
     /// atanh series: ln m = 2s·Σ s^(2k)/(2k+1), k ≤ 10, |s| ≤ 0.1716: truncation < 3e-17.
     const ATANH: [f64; 11] = {
         let mut c = [0.0; 11];
@@ -767,6 +842,33 @@ mod fast {
         let pm1 = r * horner::<F, 13>(r, &EXPM1);
         let s = s1 * s2;
         mad::<F>(s, pm1, s - 1.0)
+    }
+
+    /// Argument tiers of the node loop (see `node_sums`): 0 = node angles ≤ 1/4 and
+    /// expm1 arguments ≤ 1/8, 1 = arguments ≤ 0.34, 2 = anything.
+    const TIER_SMALL: u8 = 0;
+    const TIER_MID: u8 = 1;
+    const TIER_ANY: u8 = 2;
+
+    /// `exp_m1` for the arguments of tier `T`.
+    #[inline(always)]
+    fn exp_m1_tier<const F: bool, const T: u8>(x: f64) -> f64 {
+        match T {
+            TIER_SMALL => x * horner::<F, 10>(x, &EXPM1_10),
+            TIER_MID => x * horner::<F, 13>(x, &EXPM1),
+            _ => exp_m1::<F>(x),
+        }
+    }
+
+    /// `sin_vers` for the node angles of tier `T`.
+    #[inline(always)]
+    fn sin_vers_tier<const F: bool, const T: u8>(r: f64) -> (f64, f64) {
+        if T == TIER_SMALL {
+            let z = r * r;
+            (r * horner::<F, 6>(z, &SIN6), z * horner::<F, 6>(z, &VERS6))
+        } else {
+            sin_vers::<F>(r)
+        }
     }
 
     /// ln x for finite x > 0 (normal or subnormal).
@@ -838,15 +940,18 @@ mod fast {
 
     /// Sums Σσw, Σ τ(1−e^{−j1/kx})w, Σ τ(1−e^{−j2/kx})w, and the lateral pair.
     #[inline(always)]
-    fn node_sums<const F: bool, const LAT: bool>(p: &Pre, blocks: &Blocks) -> [f64; 5] {
+    fn node_sums<const F: bool, const LAT: bool, const T: u8>(
+        p: &Pre,
+        blocks: &Blocks,
+    ) -> [f64; 5] {
         let mut acc = [[0.0f64; W]; 5];
         for (ub, wb) in blocks.u.iter().zip(&blocks.w) {
             for l in 0..W {
                 let (u, w) = (ub[l], wb[l]);
                 let a = p.d1 * u;
                 let b = p.d2 * u;
-                let (sa, va) = sin_vers::<F>(a);
-                let (sb, vb) = sin_vers::<F>(b);
+                let (sa, va) = sin_vers_tier::<F, T>(a);
+                let (sb, vb) = sin_vers_tier::<F, T>(b);
                 // cos θ − cos θ_en at θ = θ_en − a
                 let base = mad::<F>(p.sin_en, sa, -(p.cos_en * va));
                 let pos = base > 0.0;
@@ -864,15 +969,15 @@ mod fast {
                 let back = p.span - b;
                 let j2 = p.w_r * mad::<F>(-p.f, ds2, back);
                 // τ·(1 − e^(−j/k)) = −τ·expm1(−j/k)
-                let e1 = exp_m1::<F>(j1 * p.neg_inv_kx);
-                let e2 = exp_m1::<F>(j2 * p.neg_inv_kx);
+                let e1 = exp_m1_tier::<F, T>(j1 * p.neg_inv_kx);
+                let e2 = exp_m1_tier::<F, T>(j2 * p.neg_inv_kx);
                 let tw = tau * w;
                 acc[0][l] = mad::<F>(sigma, w, acc[0][l]);
                 acc[1][l] = mad::<F>(-tw, e1, acc[1][l]);
                 acc[2][l] = mad::<F>(-tw, e2, acc[2][l]);
                 if LAT {
-                    let ey1 = exp_m1::<F>(p.cy * a * p.neg_inv_ky);
-                    let ey2 = exp_m1::<F>(p.cy * back * p.neg_inv_ky);
+                    let ey1 = exp_m1_tier::<F, T>(p.cy * a * p.neg_inv_ky);
+                    let ey2 = exp_m1_tier::<F, T>(p.cy * back * p.neg_inv_ky);
                     acc[3][l] = mad::<F>(-tw, ey1, acc[3][l]);
                     acc[4][l] = mad::<F>(-tw, ey2, acc[4][l]);
                 }
@@ -950,10 +1055,36 @@ mod fast {
             c,
             tan_phi,
         };
-        let sums = if lateral {
-            node_sums::<F, true>(&pre, &m.blocks)
+        // Bound the expm1 arguments |j/k_x| and |j_y/k_y| to pick the cheapest accurate
+        // kernels. Both regions have j = w_r·L·(1 − f·c̄) with L ≤ θ_en − θ_ex the angle
+        // from θ to θ_en and c̄ the mean of cos over [θ, θ_en] ⊂ [θ_ex, θ_en], so
+        // |j| ≤ w_r·(θ_en − θ_ex)·max(|1 − f·c_min|, |1 − f·c_max|); |j_y| ≤ |cy|·(θ_en − θ_ex).
+        let c_min = cos_en.min(cos_ex);
+        let c_max = if t_ex <= 0.0 && t_en >= 0.0 {
+            1.0
         } else {
-            node_sums::<F, false>(&pre, &m.blocks)
+            cos_en.max(cos_ex)
+        };
+        let g_max = (1.0 - f * c_min).abs().max((1.0 - f * c_max).abs());
+        let span = pre.span;
+        let arg_x = w_r * span * g_max * pre.neg_inv_kx.abs();
+        let arg_y = (pre.cy * span * pre.neg_inv_ky).abs();
+        // 1 % margin for the rounding of the bound itself.
+        let arg = 1.01 * arg_x.max(arg_y);
+        let small = arg <= 0.125 && d1.max(d2) <= 0.25;
+        #[cfg(test)]
+        TIERS.with(|t| {
+            let mut c = t.get();
+            c[usize::from(!small) + usize::from(!small && arg > 0.34)] += 1;
+            t.set(c);
+        });
+        let sums = match (lateral, small, arg <= 0.34) {
+            (true, true, _) => node_sums::<F, true, TIER_SMALL>(&pre, &m.blocks),
+            (true, false, true) => node_sums::<F, true, TIER_MID>(&pre, &m.blocks),
+            (true, false, false) => node_sums::<F, true, TIER_ANY>(&pre, &m.blocks),
+            (false, true, _) => node_sums::<F, false, TIER_SMALL>(&pre, &m.blocks),
+            (false, false, true) => node_sums::<F, false, TIER_MID>(&pre, &m.blocks),
+            (false, false, false) => node_sums::<F, false, TIER_ANY>(&pre, &m.blocks),
         };
         let area = w_w * w_r;
         let normal = area * (d1 + d2) * sums[0];
@@ -993,7 +1124,13 @@ mod fast {
         Some((wf, proj))
     }
 
-    /// The AVX2+FMA copy.
+    #[cfg(test)]
+    thread_local! {
+        /// How often each argument tier ran (tests only).
+        pub static TIERS: std::cell::Cell<[u64; 3]> = const { std::cell::Cell::new([0; 3]) };
+    }
+
+    /// The AVX2+FMA copy (selected at run time).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     unsafe fn forces_avx2(m: &PaperModel, x: &[f64]) -> Option<(WheelForces<f64>, f64)> {
@@ -1029,6 +1166,30 @@ mod fast {
                 super::ln::<true>(x)
             } else {
                 super::ln::<false>(x)
+            }
+        }
+        pub fn exp_m1_small(x: f64, fused: bool) -> f64 {
+            use super::TIER_SMALL as S;
+            if fused {
+                super::exp_m1_tier::<true, S>(x)
+            } else {
+                super::exp_m1_tier::<false, S>(x)
+            }
+        }
+        pub fn exp_m1_mid(x: f64, fused: bool) -> f64 {
+            use super::TIER_MID as M;
+            if fused {
+                super::exp_m1_tier::<true, M>(x)
+            } else {
+                super::exp_m1_tier::<false, M>(x)
+            }
+        }
+        pub fn sin_vers_small(x: f64, fused: bool) -> (f64, f64) {
+            use super::TIER_SMALL as S;
+            if fused {
+                super::sin_vers_tier::<true, S>(x)
+            } else {
+                super::sin_vers_tier::<false, S>(x)
             }
         }
         pub fn exp_m1(x: f64, fused: bool) -> f64 {
@@ -1192,8 +1353,9 @@ mod tests {
         assert_eq!(o[out::CHI], 1.0);
     }
 
-    /// Deterministic spread of points across and beyond the bundled studies' ranges, both
-    /// signs of s, β = 0 and β ≠ 0, steep and shallow entry angles.
+    /// Deterministic spread of points: every other point across and beyond the bundled
+    /// studies' ranges (both signs of s, β = 0 and β ≠ 0, steep and shallow entry angles),
+    /// the rest within the ranges of `studies/reference.toml` (s of either sign).
     fn spread(count: usize) -> Vec<Vec<f64>> {
         let mut state = 0x9E37_79B9_7F4A_7C15u64;
         let mut next = move || {
@@ -1202,39 +1364,48 @@ mod tests {
             state ^= state << 17;
             (state >> 11) as f64 / (1u64 << 53) as f64
         };
+        let m = PaperModel::new(PaperOptions::default());
         let mut pts = Vec::with_capacity(count);
         while pts.len() < count {
+            let wide = pts.len() % 2 == 0;
             let mut x = REFERENCE.to_vec();
-            let mut uni = |k: usize, lo: f64, hi: f64| x[k] = lo + (hi - lo) * next();
-            uni(idx::W_W, 0.004, 0.2);
-            uni(idx::H_G, 0.0, 0.03);
-            uni(idx::W_R, 0.05, 0.5);
-            uni(idx::M, 0.5, 50.0);
-            uni(idx::THETA_EN, 0.02, 1.2);
-            uni(idx::K_X, 0.002, 0.1);
-            uni(idx::A1, 0.1, 0.6);
-            uni(idx::PHI, 0.2, 1.2);
-            uni(idx::S, -0.9, 0.95);
-            uni(idx::A2, 0.0, 0.4);
-            uni(idx::Q, 0.0, 100.0);
-            uni(idx::C, 0.0, 2000.0);
-            uni(idx::RHO, 1000.0, 2000.0);
-            uni(idx::K_P, 50.0, 2000.0);
-            uni(idx::K_C, 0.0, 2000.0);
-            uni(idx::K_Y, 0.002, 0.1);
-            uni(idx::N0, 0.3, 2.5);
-            uni(idx::N1, -0.2, 0.5);
-            let mut x2 = x.clone();
-            x2[idx::N_G] = (4.0 + 40.0 * next()).floor();
-            x2[idx::THETA_EX] = -0.5 * x2[idx::THETA_EN] * next();
-            x2[idx::BETA] = if next() < 0.3 {
+            let mut uni = |k: usize, lo: f64, hi: f64, nlo: f64, nhi: f64| {
+                let u = next();
+                x[k] = if wide {
+                    lo + (hi - lo) * u
+                } else {
+                    nlo + (nhi - nlo) * u
+                };
+            };
+            let r = REFERENCE;
+            uni(idx::W_W, 0.004, 0.2, 0.006, 0.009);
+            uni(idx::H_G, 0.0, 0.03, 0.01, 0.02);
+            uni(idx::W_R, 0.05, 0.5, 0.09, 0.11);
+            uni(idx::M, 0.5, 50.0, 2.2, 2.4);
+            uni(idx::THETA_EN, 0.02, 1.2, 0.07, 0.11);
+            uni(idx::K_X, 0.002, 0.1, 0.8 * r[idx::K_X], 1.2 * r[idx::K_X]);
+            uni(idx::A1, 0.1, 0.6, 0.3, 0.36);
+            uni(idx::PHI, 0.2, 1.2, 0.35, 0.7);
+            uni(idx::S, -0.9, 0.95, -0.3, 0.3);
+            uni(idx::A2, 0.0, 0.4, 0.1, 0.12);
+            uni(idx::Q, 0.0, 100.0, 0.0, 0.0);
+            uni(idx::C, 0.0, 2000.0, 0.2, 0.2);
+            uni(idx::RHO, 1000.0, 2000.0, 1450.0, 1850.0);
+            uni(idx::K_P, 50.0, 2000.0, 0.8 * r[idx::K_P], 1.2 * r[idx::K_P]);
+            uni(idx::K_C, 0.0, 2000.0, r[idx::K_C], r[idx::K_C]);
+            uni(idx::K_Y, 0.002, 0.1, 0.02, 0.04);
+            uni(idx::N0, 0.3, 2.5, 1.2, 1.6);
+            uni(idx::N1, -0.2, 0.5, 0.3, 0.34);
+            x[idx::N_G] = (4.0 + 40.0 * next()).floor();
+            x[idx::THETA_EX] = -0.5 * x[idx::THETA_EN] * next();
+            let beta_max = if wide { 0.6 } else { 0.05 };
+            x[idx::BETA] = if next() < 0.3 {
                 0.0
             } else {
-                -0.6 + 1.2 * next()
+                beta_max * (2.0 * next() - 1.0)
             };
-            let m = PaperModel::new(PaperOptions::default());
-            if m.check_domain(&x2).is_ok() {
-                pts.push(x2);
+            if m.check_domain(&x).is_ok() {
+                pts.push(x);
             }
         }
         pts
@@ -1280,6 +1451,7 @@ mod tests {
         for opts in variants {
             let m = PaperModel::new(opts.clone());
             let mut fast_used = 0;
+            super::fast::TIERS.with(|t| t.set([0; 3]));
             let (mut of, mut og) = (vec![0.0; OUTPUTS.len()], vec![0.0; OUTPUTS.len()]);
             for x in &pts {
                 let (g, gp) = m.wheel_forces_generic(x);
@@ -1340,12 +1512,71 @@ mod tests {
                 }
             }
             assert!(
-                fast_used * 4 >= pts.len() * 3,
+                fast_used * 10 >= pts.len() * 8,
                 "fast path used for only {fast_used} of {} points",
                 pts.len()
             );
         }
-        eprintln!("fast vs generic: worst relative difference {worst:e}");
+        let tiers = super::fast::TIERS.with(|t| t.get());
+        assert!(
+            tiers.iter().all(|&c| c >= 500),
+            "argument tiers used {tiers:?}"
+        );
+        eprintln!("fast vs generic: worst relative difference {worst:e}, tiers {tiers:?}");
+    }
+
+    #[test]
+    fn quick_domain_check_matches_registry() {
+        // `Bounds::contains` must accept exactly what `Domain::contains_relaxed` accepts.
+        let m = PaperModel::new(PaperOptions::default());
+        let specials = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            f64::MIN_POSITIVE,
+            -f64::MIN_POSITIVE,
+            f64::from_bits(1),
+            f64::MAX,
+            f64::MIN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            std::f64::consts::FRAC_PI_2,
+            -std::f64::consts::FRAC_PI_2,
+            std::f64::consts::FRAC_PI_2 - 1e-16,
+            -std::f64::consts::FRAC_PI_2 + 1e-16,
+            0.5 + f64::EPSILON,
+            0.99999999,
+            0.999_999_999_999_999_9,
+            1.5,
+            24.0,
+            24.5,
+            -24.0,
+        ];
+        for (k, spec) in REGISTRY.specs.iter().enumerate() {
+            let mut probes: Vec<f64> = specials.to_vec();
+            let (lo, hi) = spec.domain.interval();
+            for e in [lo, hi] {
+                if e.is_finite() {
+                    probes.extend([
+                        e,
+                        super::fast::next_up_for_tests(e),
+                        -super::fast::next_up_for_tests(-e),
+                    ]);
+                }
+            }
+            for v in probes {
+                let mut x = REFERENCE.to_vec();
+                x[k] = v;
+                let slow = REGISTRY
+                    .specs
+                    .iter()
+                    .zip(&x)
+                    .all(|(s, &v)| s.domain.contains_relaxed(v));
+                assert_eq!(m.bounds.contains(&x), slow, "{} = {v:e}", spec.key);
+            }
+        }
     }
 
     #[test]
@@ -1373,6 +1604,32 @@ mod tests {
                     );
                 }
                 x += 0.0137;
+            }
+            // the tiered kernels on their ranges
+            let mut y = -0.34;
+            while y <= 0.34 {
+                let e = y.exp_m1();
+                assert!(
+                    rel(kernels::exp_m1_mid(y, fused), e) < 4e-16,
+                    "exp_m1_mid({y})"
+                );
+                if y.abs() <= 0.125 {
+                    assert!(
+                        rel(kernels::exp_m1_small(y, fused), e) < 4e-16,
+                        "exp_m1_small({y})"
+                    );
+                }
+                y += 0.000_37;
+            }
+            let mut r = 1e-9;
+            while r <= 0.25 {
+                let (s, v) = kernels::sin_vers_small(r, fused);
+                let vers = 2.0 * (0.5 * r).sin().powi(2);
+                assert!(
+                    rel(s, r.sin()) < 3e-16 && rel(v, vers) < 5e-16,
+                    "sin_vers_small({r})"
+                );
+                r *= 1.01;
             }
             assert_eq!(kernels::exp_m1(-800.0, fused), -1.0);
             assert_eq!(kernels::exp_m1(0.0, fused), 0.0);

@@ -557,7 +557,6 @@ impl WongReeceModel {
         let mut f = |u: f64| -> Result<f64, SinkageError> { Ok(psi(eval(u.exp())?)) };
         let u = brent(&mut f, lb, ub, flb, fub, 1e-14, SINKAGE_RTOL * 0.1, 100)?;
         let theta = u.exp();
-        drop(f);
         let w = self.load_at(p, theta).map_err(SinkageError::Domain)?;
         evals += 1;
         if ((w - load) / load).abs() > SINKAGE_RTOL {
@@ -627,6 +626,7 @@ pub fn slip_from_speeds<T: DualNum<Primitive = f64> + Copy>(v: T, omega: T, r: T
 
 /// Brent's bracketed root finder (Brent 1973, in the zbrent arrangement): `fa`, `fb` are
 /// f(a), f(b) with opposite signs. Stops when |f| ≤ `ftol` or the bracket is below `xtol`.
+#[allow(clippy::too_many_arguments)]
 pub fn brent<E>(
     f: &mut dyn FnMut(f64) -> Result<f64, E>,
     a: f64,

@@ -466,3 +466,24 @@ pub fn write_design(
     let md = study_metadata(study, model, ch.status.len() as u64);
     write_atomic(path, &mut df, Some(md))
 }
+
+/// Write a small table of string and float columns (in that order) with metadata.
+pub fn write_table(
+    path: &Path,
+    strings: Vec<(&str, Vec<String>)>,
+    floats: Vec<(&str, Vec<Option<f64>>)>,
+    md: Vec<(String, String)>,
+) -> io::Result<()> {
+    let n = strings
+        .first()
+        .map(|c| c.1.len())
+        .or_else(|| floats.first().map(|c| c.1.len()))
+        .unwrap_or(0);
+    let mut cols: Vec<Column> = strings
+        .into_iter()
+        .map(|(k, v)| Column::new(k.into(), v))
+        .collect();
+    cols.extend(floats.into_iter().map(|(k, v)| Column::new(k.into(), v)));
+    let mut df = DataFrame::new(n, cols).map_err(pl)?;
+    write_atomic(path, &mut df, Some(md))
+}
