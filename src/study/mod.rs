@@ -473,17 +473,8 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
                             o.time = v;
                         }
                     }
-                    if let Some((v, span)) = t.unsigned(&mut src, "nodes") {
-                        if !(2..=1000).contains(&v) {
-                            src.error(
-                                span,
-                                "model.nodes",
-                                format!("nodes must be between 2 and 1000, got {v}"),
-                                "the default 10 is within 2e-8 of a converged reference",
-                            );
-                        } else {
-                            o.nodes = v as usize;
-                        }
+                    if let Some(n) = nodes_option(&mut src, &mut t, crate::model::paper::DEFAULT_NODES, 2e-8) {
+                        o.nodes = n;
                     }
                     if let Some((v, _)) = t.number(&mut src, "grouser_angle") {
                         o.grouser_angle = v;
@@ -544,17 +535,8 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
                             _ => Sidewall::SinBeta,
                         };
                     }
-                    if let Some((v, span)) = t.unsigned(&mut src, "nodes") {
-                        if !(2..=1000).contains(&v) {
-                            src.error(
-                                span,
-                                "model.nodes",
-                                format!("nodes must be between 2 and 1000, got {v}"),
-                                "the default 20 is within 1e-9 of a converged reference",
-                            );
-                        } else {
-                            o.nodes = v as usize;
-                        }
+                    if let Some(n) = nodes_option(&mut src, &mut t, crate::model::wong_reece::DEFAULT_NODES, 1e-9) {
+                        o.nodes = n;
                     }
                     if let Some((v, span)) = t.number(&mut src, "max_entry_angle") {
                         if !(v > 0.0 && v <= std::f64::consts::FRAC_PI_2) {
@@ -1298,6 +1280,17 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
         run,
         calibration,
     })
+}
+
+/// The `nodes` option of a wheel model (2 to 1000 Gauss-Legendre nodes per region).
+fn nodes_option(src: &mut Source<'_>, t: &mut Table<'_, '_>, default: usize, accuracy: f64) -> Option<usize> {
+    let (v, span) = t.unsigned(src, "nodes")?;
+    if (2..=1000).contains(&v) {
+        Some(v as usize)
+    } else {
+        src.error(span, "model.nodes", format!("nodes must be between 2 and 1000, got {v}"), format!("the default {default} is within {accuracy:e} of a converged reference"));
+        None
+    }
 }
 
 /// Parse one trial selection (`{ wheel = "grouser", beta_deg = 0.0, vry_min_mm_s = 10.0 }`).
