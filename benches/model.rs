@@ -190,5 +190,113 @@ fn bench_eq17(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_eval, bench_batch, bench_eq17);
+/// Evaluations per second, best of `reps` runs of `n` evaluations of the batch points: less
+/// sensitive to other work on a shared machine than criterion's mean. Also reports the
+/// generic (AD-capable) path the same way.
+fn best_rates(reps: usize, n: u64) {
+    let nodes: usize = std::env::var("GROUSER_BENCH_NODES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(DEFAULT_NODES);
+    for (name, opts) in presets() {
+        let m = PaperModel::new(PaperOptions { nodes, ..opts });
+        let mut x = REFERENCE.to_vec();
+        let mut o = vec![0.0; 14];
+        let mut rate = |generic: bool| {
+            let mut best = f64::INFINITY;
+            for _ in 0..reps {
+                let t = std::time::Instant::now();
+                for i in 0..n {
+                    batch_point(&mut x, i);
+                    if generic {
+                        m.evaluate_generic(black_box(&x), &mut o).unwrap();
+                    } else {
+                        m.evaluate(black_box(&x), &mut o).unwrap();
+                    }
+                    black_box(o[out::P]);
+                }
+                best = best.min(t.elapsed().as_secs_f64());
+            }
+            n as f64 / best
+        };
+        let (fast, generic) = (rate(false), rate(true));
+        println!(
+            "paper/best_rate/{name}: {:.3} M evaluations/s (fast path), {:.3} M/s (generic path); best of {reps} x {n}, {nodes} nodes",
+            fast / 1e6,
+            generic / 1e6
+        );
+    }
+}
+
+fn bench_rates(_c: &mut Criterion) {
+    if std::env::var_os("GROUSER_BENCH_NO_RATES").is_some() {
+        return;
+    }
+    let reps = std::env::var("GROUSER_BENCH_REPS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(15);
+    if std::env::var_os("GROUSER_BENCH_PARTS").is_some() {
+        parts();
+        return;
+    }
+    best_rates(reps, 200_000);
+}
+
+criterion_group!(benches, bench_rates, bench_eval, bench_batch, bench_eq17);
 criterion_main!(benches);
+
+#[allow(dead_code)]
+pub fn parts() {
+    let nodes: usize = std::env::var("GROUSER_BENCH_NODES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(DEFAULT_NODES);
+    let m = PaperModel::new(PaperOptions {
+        nodes,
+        ..PaperOptions::literal()
+    });
+    let mut x = REFERENCE.to_vec();
+    let mut o = vec![0.0; 14];
+    let n = 200_000u64;
+    let time = |f: &mut dyn FnMut(u64)| {
+        let mut best = f64::INFINITY;
+        for _ in 0..15 {
+            let t = std::time::Instant::now();
+            for i in 0..n {
+                f(i);
+            }
+            best = best.min(t.elapsed().as_secs_f64());
+        }
+        best / n as f64 * 1e9
+    };
+    let t_pt = time(&mut |i| {
+        batch_point(&mut x, i);
+        black_box(&x);
+    });
+    let mut x2 = x.clone();
+    let t_dom = time(&mut |i| {
+        batch_point(&mut x2, i);
+        black_box(m.check_domain(black_box(&x2)).is_ok());
+    });
+    let mut x3 = x.clone();
+    let t_wf = time(&mut |i| {
+        batch_point(&mut x3, i);
+        black_box(m.wheel_forces_fast(black_box(&x3)));
+    });
+    let mut x4 = x.clone();
+    let t_ev = time(&mut |i| {
+        batch_point(&mut x4, i);
+        m.evaluate(black_box(&x4), &mut o).unwrap();
+        black_box(o[0]);
+    });
+    let mut x5 = x.clone();
+    x5[idx::BETA] = 0.0;
+    let t_wf0 = time(&mut |i| {
+        batch_point(&mut x5, i);
+        black_box(m.wheel_forces_fast(black_box(&x5)));
+    });
+    println!(
+        "parts (ns, nodes={nodes}): point {t_pt:.1}, +check_domain {t_dom:.1}, +wheel_forces_fast {t_wf:.1} (beta=0: {t_wf0:.1}), +evaluate {t_ev:.1}"
+    );
+}

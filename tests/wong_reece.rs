@@ -512,7 +512,11 @@ const FIT: &[(&str, f64, f64)] = &[
     // key, low, high (SI); start values are the base point's
     ("k_x", 0.001, 0.08),
     ("c", 0.0, 1000.0),
-    ("phi", 25.0 * std::f64::consts::PI / 180.0, std::f64::consts::FRAC_PI_4), // 25°-45°
+    (
+        "phi",
+        25.0 * std::f64::consts::PI / 180.0,
+        std::f64::consts::FRAC_PI_4,
+    ), // 25°-45°
     ("n0", 0.3, 2.0),
     ("n1", 0.0, 1.5),
     ("a1", 0.2, 0.7),

@@ -643,12 +643,28 @@ mod fast {
     /// Lanes per block.
     pub const W: usize = 4;
 
+    /// Largest moment order of the lateral integrals (see `node_sums`).
+    const K_MAX: usize = 12;
+
+    /// 1/k for k = 0..=K_MAX + 1 (entry 0 unused).
+    const INV_INT: [f64; K_MAX + 2] = {
+        let mut t = [0.0; K_MAX + 2];
+        let mut k = 1;
+        while k < K_MAX + 2 {
+            t[k] = 1.0 / k as f64;
+            k += 1;
+        }
+        t
+    };
+
     /// A quadrature rule in blocks of `W` lanes; padding lanes repeat node 0 with weight 0
-    /// (finite wherever a real node is, contributing exactly 0).
+    /// (finite wherever a real node is, contributing exactly 0). `pow[(m − 1)·nb + b]` holds
+    /// u^m of block b, m = 1..K_MAX.
     #[derive(Debug, Clone)]
     pub struct Blocks {
         pub u: Vec<[f64; W]>,
         pub w: Vec<[f64; W]>,
+        pub pow: Vec<[f64; W]>,
     }
 
     impl Blocks {
@@ -661,7 +677,13 @@ mod fast {
                 u[i / W][i % W] = rule.u[i];
                 w[i / W][i % W] = rule.w[i];
             }
-            Blocks { u, w }
+            let mut pow = Vec::with_capacity(K_MAX * nb);
+            for m in 1..=K_MAX {
+                for ub in &u {
+                    pow.push(ub.map(|v| v.powi(m as i32)));
+                }
+            }
+            Blocks { u, w, pow }
         }
     }
 
@@ -731,16 +753,40 @@ mod fast {
         if F { a.mul_add(b, c) } else { a * b + c }
     }
 
-    /// Horner evaluation of `c[0] + c[1]·z + ... `.
+    /// `c[0] + c[1]·z + ... + c[K−1]·z^(K−1)`: the two lowest orders as in Horner's scheme
+    /// (so the final roundings are Horner's), the rest by Estrin's scheme (pairs combined
+    /// with z, z², z⁴, ...): about log2(K) + 2 dependent steps instead of K − 1, which
+    /// matters because the node loop is latency-bound.
     #[inline(always)]
     fn horner<const F: bool, const K: usize>(z: f64, c: &[f64; K]) -> f64 {
-        let mut p = c[K - 1];
-        let mut i = K - 1;
-        while i > 0 {
-            i -= 1;
-            p = mad::<F>(p, z, c[i]);
+        const { assert!(K >= 1 && K <= 18) };
+        if K <= 3 {
+            let mut p = c[K - 1];
+            let mut i = K - 1;
+            while i > 0 {
+                i -= 1;
+                p = mad::<F>(p, z, c[i]);
+            }
+            return p;
         }
-        p
+        let mut t = [0.0f64; 16];
+        t[..K - 2].copy_from_slice(&c[2..]);
+        let mut n = K - 2;
+        let mut p = z;
+        while n > 1 {
+            let mut j = 0;
+            while 2 * j < n {
+                t[j] = if 2 * j + 1 < n {
+                    mad::<F>(t[2 * j + 1], p, t[2 * j])
+                } else {
+                    t[2 * j]
+                };
+                j += 1;
+            }
+            n = n.div_ceil(2);
+            p *= p;
+        }
+        mad::<F>(mad::<F>(t[0], z, c[1]), z, c[0])
     }
 
     const fn inv_factorials<const K: usize>(first: u32, step: u32, alternate: bool) -> [f64; K] {
@@ -903,14 +949,16 @@ mod fast {
         let r = mad::<F>(-q, PIO2_3, r);
         let (sr, vr) = sin_vers::<F>(r);
         let cr = 1.0 - vr;
-        let quadrant = t.to_bits() & 3;
-        let (s, c) = if quadrant & 1 == 0 {
-            (sr, cr)
-        } else {
-            (cr, -sr)
-        };
-        let (s, c) = if quadrant & 2 == 0 { (s, c) } else { (-s, -c) };
-        (s, c)
+        // Quadrant q mod 4 from the low bits of t; selects and sign flips by bit masks
+        // (branch-free, so that four angles go through one vector pass).
+        let q = t.to_bits();
+        let swap = 0u64.wrapping_sub(q & 1);
+        let (srb, crb) = (sr.to_bits(), cr.to_bits());
+        let s = (crb & swap) | (srb & !swap);
+        let c = (srb & swap) | (crb & !swap);
+        let s = s ^ ((q & 2) << 62);
+        let c = c ^ ((q.wrapping_add(1) & 2) << 62);
+        (f64::from_bits(s), f64::from_bits(c))
     }
 
     /// The per-evaluation scalars of the node loop.
@@ -928,9 +976,8 @@ mod fast {
         f: f64,
         w_r: f64,
         neg_inv_kx: f64,
-        neg_inv_ky: f64,
-        /// w_r·f_y·tan β (j_y = cy·(θ_en − θ)).
-        cy: f64,
+        /// −w_r·f_y·tan β/k_y: the lateral expm1 argument is κ·(θ_en − θ).
+        kappa: f64,
         n: f64,
         ratio: f64,
         pressure: f64,
@@ -938,14 +985,34 @@ mod fast {
         tan_phi: f64,
     }
 
-    /// Sums Σσw, Σ τ(1−e^{−j1/kx})w, Σ τ(1−e^{−j2/kx})w, and the lateral pair.
+    /// How the lateral integrals are formed.
+    const LAT_NONE: u8 = 0;
+    /// Per node, one expm1 per region.
+    const LAT_NODES: u8 = 1;
+    /// From the moments M_m = Σ τ_k w_k u_k^m (see `node_sums`).
+    const LAT_MOMENTS: u8 = 2;
+
+    /// Sums Σσw, Σ τ(1−e^{−j1/kx})w, Σ τ(1−e^{−j2/kx})w and the lateral pair
+    /// Σ τ(1−e^{−jy/ky})w, region 1 then 2.
+    ///
+    /// With `L = LAT_MOMENTS`, the lateral arguments are linear in the node: κ·a = z1·u
+    /// (z1 = κ·d1) and κ·(θ_en − θ2) = κ·span − z2·u (z2 = κ·d2), so with the moments
+    /// M_m = Σ τ_k w_k u_k^m (m ≤ K, u^m tabulated per node):
+    /// Σ τw·expm1(z1·u) = Σ_{m=1..K} z1^m/m!·M_m and
+    /// Σ τw·expm1(κ·span − z2·u) = e1·M_0 + (1 + e1)·Σ_{m=1..K} (−z2)^m/m!·M_m,
+    /// e1 = expm1(κ·span); `forces` chooses K so that the truncation is below 1.4e-17
+    /// relative (the tails are bounded by |z|^(K+1)/(K+1)!·M_1 with M_(K+1) ≤ M_1).
     #[inline(always)]
-    fn node_sums<const F: bool, const LAT: bool, const T: u8>(
+    fn node_sums<const F: bool, const L: u8, const T: u8>(
         p: &Pre,
         blocks: &Blocks,
+        k_moments: usize,
     ) -> [f64; 5] {
+        let nb = blocks.u.len();
         let mut acc = [[0.0f64; W]; 5];
-        for (ub, wb) in blocks.u.iter().zip(&blocks.w) {
+        let mut mom = [[0.0f64; W]; K_MAX + 1];
+        for (bi, (ub, wb)) in blocks.u.iter().zip(&blocks.w).enumerate() {
+            let mut tws = [0.0f64; W];
             for l in 0..W {
                 let (u, w) = (ub[l], wb[l]);
                 let a = p.d1 * u;
@@ -972,29 +1039,91 @@ mod fast {
                 let e1 = exp_m1_tier::<F, T>(j1 * p.neg_inv_kx);
                 let e2 = exp_m1_tier::<F, T>(j2 * p.neg_inv_kx);
                 let tw = tau * w;
+                tws[l] = tw;
                 acc[0][l] = mad::<F>(sigma, w, acc[0][l]);
                 acc[1][l] = mad::<F>(-tw, e1, acc[1][l]);
                 acc[2][l] = mad::<F>(-tw, e2, acc[2][l]);
-                if LAT {
-                    let ey1 = exp_m1_tier::<F, T>(p.cy * a * p.neg_inv_ky);
-                    let ey2 = exp_m1_tier::<F, T>(p.cy * back * p.neg_inv_ky);
+                if L == LAT_NODES {
+                    let ey1 = exp_m1_tier::<F, T>(p.kappa * a);
+                    let ey2 = exp_m1_tier::<F, T>(p.kappa * back);
                     acc[3][l] = mad::<F>(-tw, ey1, acc[3][l]);
                     acc[4][l] = mad::<F>(-tw, ey2, acc[4][l]);
                 }
             }
+            if L == LAT_MOMENTS {
+                for l in 0..W {
+                    mom[0][l] += tws[l];
+                }
+                for (mm, pw) in mom[1..=k_moments]
+                    .iter_mut()
+                    .zip(blocks.pow.iter().skip(bi).step_by(nb))
+                {
+                    for l in 0..W {
+                        mm[l] = mad::<F>(tws[l], pw[l], mm[l]);
+                    }
+                }
+            }
         }
-        acc.map(|a| a.iter().sum())
+        let mut sums = acc.map(|a| a.iter().sum::<f64>());
+        if L == LAT_MOMENTS {
+            let m: [f64; K_MAX + 1] = mom.map(|a| a.iter().sum::<f64>());
+            let (z1, z2) = (p.kappa * p.d1, -p.kappa * p.d2);
+            // Σ_{m=1..K} z^m/m!·M_m by Horner in z, from the highest order down.
+            let series = |z: f64| {
+                let mut acc = 0.0;
+                for k in (1..=k_moments).rev() {
+                    acc = mad::<F>(acc, z * INV_INT[k + 1], m[k]);
+                }
+                // acc = M_1 + z/2·(M_2 + z/3·(...)); times z gives Σ z^m/m!·M_m.
+                acc * z
+            };
+            let e1 = exp_m1::<F>(p.kappa * p.span);
+            sums[3] = -series(z1);
+            sums[4] = -mad::<F>(e1, m[0], (1.0 + e1) * series(z2));
+        }
+        sums
     }
 
-    /// sin and cos of up to 8 angles at once.
+    /// sin and cos of four angles at once.
     #[inline(always)]
-    fn sin_cos8<const F: bool>(x: [f64; 8]) -> ([f64; 8], [f64; 8]) {
-        let mut s = [0.0; 8];
-        let mut c = [0.0; 8];
-        for l in 0..8 {
+    fn sin_cos4<const F: bool>(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
+        let mut s = [0.0; 4];
+        let mut c = [0.0; 4];
+        for l in 0..4 {
             (s[l], c[l]) = sin_cos::<F>(x[l]);
         }
         (s, c)
+    }
+
+    /// Lane-wise quotients (one vector division).
+    #[inline(always)]
+    fn div4(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+        let mut q = [0.0; 4];
+        for l in 0..4 {
+            q[l] = a[l] / b[l];
+        }
+        q
+    }
+
+    /// Moments for the lateral integrals: the K ≤ K_MAX with
+    /// max(|z1|, |z2|)^K·max(1, d2/d1)/(K+1)! ≤ 2^-56, or 0 (use per-node expm1).
+    #[inline(always)]
+    fn lateral_moments(z: f64, d1: f64, d2: f64) -> usize {
+        let ratio = (d2 / d1).max(1.0);
+        static NOMOM: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+        if *NOMOM.get_or_init(|| std::env::var_os("GX_NOMOM").is_some())
+            || !(ratio <= 16.0 && z < 0.5)
+        {
+            return 0;
+        }
+        let mut bound = ratio;
+        for k in 1..=K_MAX {
+            bound *= z * INV_INT[k + 1];
+            if bound <= 1.4e-17 {
+                return k;
+            }
+        }
+        0
     }
 
     #[inline(always)]
@@ -1011,7 +1140,9 @@ mod fast {
         let t_max = (a1 + a2 * s) * t_en; // Eq. 7
         let d1 = t_en - t_max;
         let d2 = t_max - t_ex;
-        let ratio = w_r / w_w;
+        let lateral = beta != 0.0;
+        // 1/k_x, 1/k_y, w_r/w_w and 1/(1 + s) in one division
+        let [inv_kx, inv_ky, ratio, inv_1ps] = div4([1.0, 1.0, w_r, 1.0], [k_x, k_y, w_w, 1.0 + s]);
         let ok = d1 > 0.0
             && d1 <= FRAC_PI_4
             && d2 > 0.0
@@ -1020,17 +1151,26 @@ mod fast {
         if !ok {
             return None;
         }
-        let lateral = beta != 0.0;
-        let (sn, cs) = sin_cos8::<F>([t_en, t_ex, phi, beta, t_max, 0.0, 0.0, 0.0]);
+        let (sn, cs) = sin_cos4::<F>([t_en, t_ex, phi, beta]);
         let (sin_en, cos_en, sin_ex, cos_ex) = (sn[0], cs[0], sn[1], cs[1]);
         let (sin_phi, cos_phi) = (sn[2], cs[2]);
-        let tan_phi = sin_phi / cos_phi;
+        // tan φ, tan(φ/2 + π/4) = (1 + sin φ)/cos φ, tan β in one division
+        let [tan_phi, kp, tan_beta, _] = div4(
+            [sin_phi, 1.0 + sin_phi, sn[3], 1.0],
+            [cos_phi, cos_phi, cs[3], 1.0],
+        );
         let f = match (o.shear_displacement, s >= 0.0) {
             (ShearDisplacement::Printed, true) => 1.0 - s,
-            (ShearDisplacement::Printed, false) => 1.0 / (1.0 + s),
+            (ShearDisplacement::Printed, false) => inv_1ps,
             (ShearDisplacement::SlipFactor, _) => s,
         };
-        let fy = if s >= 0.0 { 1.0 - s } else { 1.0 / (1.0 + s) };
+        let fy = if s >= 0.0 { 1.0 - s } else { inv_1ps };
+        let span = t_en - t_ex;
+        let kappa = if lateral {
+            -(w_r * fy * tan_beta) * inv_ky
+        } else {
+            0.0
+        };
         let pre = Pre {
             d1,
             d2,
@@ -1038,17 +1178,12 @@ mod fast {
             cos_en,
             sin_ex,
             cos_ex,
-            span: t_en - t_ex,
+            span,
             dsin: sin_en - sin_ex,
             f,
             w_r,
-            neg_inv_kx: -1.0 / k_x,
-            neg_inv_ky: -1.0 / k_y,
-            cy: if lateral {
-                w_r * fy * (sn[3] / cs[3])
-            } else {
-                0.0
-            },
+            neg_inv_kx: -inv_kx,
+            kappa,
             n,
             ratio,
             pressure: c * k_c + rho * g * w_w * k_p,
@@ -1058,7 +1193,7 @@ mod fast {
         // Bound the expm1 arguments |j/k_x| and |j_y/k_y| to pick the cheapest accurate
         // kernels. Both regions have j = w_r·L·(1 − f·c̄) with L ≤ θ_en − θ_ex the angle
         // from θ to θ_en and c̄ the mean of cos over [θ, θ_en] ⊂ [θ_ex, θ_en], so
-        // |j| ≤ w_r·(θ_en − θ_ex)·max(|1 − f·c_min|, |1 − f·c_max|); |j_y| ≤ |cy|·(θ_en − θ_ex).
+        // |j| ≤ w_r·(θ_en − θ_ex)·max(|1 − f·c_min|, |1 − f·c_max|); |j_y/k_y| ≤ |κ|·(θ_en − θ_ex).
         let c_min = cos_en.min(cos_ex);
         let c_max = if t_ex <= 0.0 && t_en >= 0.0 {
             1.0
@@ -1066,33 +1201,59 @@ mod fast {
             cos_en.max(cos_ex)
         };
         let g_max = (1.0 - f * c_min).abs().max((1.0 - f * c_max).abs());
-        let span = pre.span;
-        let arg_x = w_r * span * g_max * pre.neg_inv_kx.abs();
-        let arg_y = (pre.cy * span * pre.neg_inv_ky).abs();
+        let arg_x = w_r * span * g_max * inv_kx.abs();
+        let k_moments = if lateral {
+            lateral_moments(kappa.abs() * d1.max(d2), d1, d2)
+        } else {
+            0
+        };
+        let arg_y = if lateral && k_moments == 0 {
+            (kappa * span).abs()
+        } else {
+            0.0
+        };
         // 1 % margin for the rounding of the bound itself.
         let arg = 1.01 * arg_x.max(arg_y);
         let small = arg <= 0.125 && d1.max(d2) <= 0.25;
+        let mid = arg <= 0.34;
+        let lat = match (lateral, k_moments > 0) {
+            (false, _) => LAT_NONE,
+            (true, true) => LAT_MOMENTS,
+            (true, false) => LAT_NODES,
+        };
         #[cfg(test)]
         TIERS.with(|t| {
             let mut c = t.get();
-            c[usize::from(!small) + usize::from(!small && arg > 0.34)] += 1;
+            c[if small {
+                0
+            } else if mid {
+                1
+            } else {
+                2
+            }] += 1;
+            c[3 + usize::from(lat)] += 1;
             t.set(c);
         });
-        let sums = match (lateral, small, arg <= 0.34) {
-            (true, true, _) => node_sums::<F, true, TIER_SMALL>(&pre, &m.blocks),
-            (true, false, true) => node_sums::<F, true, TIER_MID>(&pre, &m.blocks),
-            (true, false, false) => node_sums::<F, true, TIER_ANY>(&pre, &m.blocks),
-            (false, true, _) => node_sums::<F, false, TIER_SMALL>(&pre, &m.blocks),
-            (false, false, true) => node_sums::<F, false, TIER_MID>(&pre, &m.blocks),
-            (false, false, false) => node_sums::<F, false, TIER_ANY>(&pre, &m.blocks),
+        let b = &m.blocks;
+        let sums = match (lat, small, mid) {
+            (LAT_NONE, true, _) => node_sums::<F, LAT_NONE, TIER_SMALL>(&pre, b, 0),
+            (LAT_NONE, false, true) => node_sums::<F, LAT_NONE, TIER_MID>(&pre, b, 0),
+            (LAT_NONE, false, false) => node_sums::<F, LAT_NONE, TIER_ANY>(&pre, b, 0),
+            (LAT_MOMENTS, true, _) => node_sums::<F, LAT_MOMENTS, TIER_SMALL>(&pre, b, k_moments),
+            (LAT_MOMENTS, false, true) => node_sums::<F, LAT_MOMENTS, TIER_MID>(&pre, b, k_moments),
+            (LAT_MOMENTS, false, false) => {
+                node_sums::<F, LAT_MOMENTS, TIER_ANY>(&pre, b, k_moments)
+            }
+            (_, true, _) => node_sums::<F, LAT_NODES, TIER_SMALL>(&pre, b, 0),
+            (_, false, true) => node_sums::<F, LAT_NODES, TIER_MID>(&pre, b, 0),
+            (_, false, false) => node_sums::<F, LAT_NODES, TIER_ANY>(&pre, b, 0),
         };
         let area = w_w * w_r;
         let normal = area * (d1 + d2) * sums[0];
         let shear_x = area * (d1 * sums[1] + d2 * sums[2]);
         let shear_y = area * (d1 * sums[3] + d2 * sums[4]);
 
-        // Eqs. 13–15 as in `wheel_forces`, tan(φ/2 + π/4) = (1 + sin φ)/cos φ.
-        let kp = (1.0 + sin_phi) / cos_phi;
+        // Eqs. 13–15 as in `wheel_forces`.
         let kp2 = kp * kp;
         let half_cos_bg = if o.grouser_angle == 0.0 {
             0.5
@@ -1110,7 +1271,11 @@ mod fast {
         };
         let proj = match o.projection {
             Projection::None => 1.0,
-            Projection::SinThetaMax => sn[4],
+            // sin θ_max = sin(θ_en − d1) = sin θ_en − (sin θ_en·vers d1 + cos θ_en·sin d1)
+            Projection::SinThetaMax => {
+                let (s1, v1) = sin_vers::<F>(d1);
+                sin_en - mad::<F>(sin_en, v1, cos_en * s1)
+            }
         };
         let wf = WheelForces {
             normal,
@@ -1126,8 +1291,8 @@ mod fast {
 
     #[cfg(test)]
     thread_local! {
-        /// How often each argument tier ran (tests only).
-        pub static TIERS: std::cell::Cell<[u64; 3]> = const { std::cell::Cell::new([0; 3]) };
+        /// How often each argument tier (0–2) and lateral mode (3–5) ran (tests only).
+        pub static TIERS: std::cell::Cell<[u64; 6]> = const { std::cell::Cell::new([0; 6]) };
     }
 
     /// The AVX2+FMA copy (selected at run time).
@@ -1451,7 +1616,7 @@ mod tests {
         for opts in variants {
             let m = PaperModel::new(opts.clone());
             let mut fast_used = 0;
-            super::fast::TIERS.with(|t| t.set([0; 3]));
+            super::fast::TIERS.with(|t| t.set([0; 6]));
             let (mut of, mut og) = (vec![0.0; OUTPUTS.len()], vec![0.0; OUTPUTS.len()]);
             for x in &pts {
                 let (g, gp) = m.wheel_forces_generic(x);

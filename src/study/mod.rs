@@ -473,7 +473,9 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
                             o.time = v;
                         }
                     }
-                    if let Some(n) = nodes_option(&mut src, &mut t, crate::model::paper::DEFAULT_NODES, 2e-8) {
+                    if let Some(n) =
+                        nodes_option(&mut src, &mut t, crate::model::paper::DEFAULT_NODES, 2e-8)
+                    {
                         o.nodes = n;
                     }
                     if let Some((v, _)) = t.number(&mut src, "grouser_angle") {
@@ -535,7 +537,12 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
                             _ => Sidewall::SinBeta,
                         };
                     }
-                    if let Some(n) = nodes_option(&mut src, &mut t, crate::model::wong_reece::DEFAULT_NODES, 1e-9) {
+                    if let Some(n) = nodes_option(
+                        &mut src,
+                        &mut t,
+                        crate::model::wong_reece::DEFAULT_NODES,
+                        1e-9,
+                    ) {
                         o.nodes = n;
                     }
                     if let Some((v, span)) = t.number(&mut src, "max_entry_angle") {
@@ -1283,12 +1290,22 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
 }
 
 /// The `nodes` option of a wheel model (2 to 1000 Gauss-Legendre nodes per region).
-fn nodes_option(src: &mut Source<'_>, t: &mut Table<'_, '_>, default: usize, accuracy: f64) -> Option<usize> {
+fn nodes_option(
+    src: &mut Source<'_>,
+    t: &mut Table<'_, '_>,
+    default: usize,
+    accuracy: f64,
+) -> Option<usize> {
     let (v, span) = t.unsigned(src, "nodes")?;
     if (2..=1000).contains(&v) {
         Some(v as usize)
     } else {
-        src.error(span, "model.nodes", format!("nodes must be between 2 and 1000, got {v}"), format!("the default {default} is within {accuracy:e} of a converged reference"));
+        src.error(
+            span,
+            "model.nodes",
+            format!("nodes must be between 2 and 1000, got {v}"),
+            format!("the default {default} is within {accuracy:e} of a converged reference"),
+        );
         None
     }
 }
