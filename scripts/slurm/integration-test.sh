@@ -265,8 +265,8 @@ else
     grep -qE "missing or incomplete: 2/4$" "$C/merge-by-hand.txt"
   check "c. the merge message gives 'grouser run ... --shard 2/4 --chunk 2048'" \
     grep -qF "grouser run $STUDY --out $C --shard 2/4 --chunk 2048" "$C/merge-by-hand.txt"
-  check "c. the merge message gives 'scripts/slurm/submit.sh ... 4 --out ... --only 2'" \
-    grep -qF "scripts/slurm/submit.sh $STUDY 4 --out $C --only 2" "$C/merge-by-hand.txt"
+  check "c. the merge message gives 'scripts/slurm/submit.sh ... 4 --out ... --chunk 2048 --only 2'" \
+    grep -qF "scripts/slurm/submit.sh $STUDY 4 --out $C --chunk 2048 --only 2" "$C/merge-by-hand.txt"
 
   # Run the suggested Slurm line as printed (from the repo root; its path is relative),
   # with the real grouser and without the failure switch.

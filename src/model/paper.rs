@@ -577,7 +577,8 @@ impl PaperModel {
         match self.wheel_forces_fast(x) {
             Some((wf, proj)) => {
                 self.combine(x, &wf, proj, out, t);
-                if out.iter().all(|v| v.is_finite()) {
+                // v·0 is 0 for finite v and NaN otherwise: one branch-free pass.
+                if out.iter().fold(0.0, |a, &v| a + v * 0.0) == 0.0 {
                     return Ok(());
                 }
                 self.outputs_generic(x, out, t);
@@ -643,28 +644,12 @@ mod fast {
     /// Lanes per block.
     pub const W: usize = 4;
 
-    /// Largest moment order of the lateral integrals (see `node_sums`).
-    const K_MAX: usize = 12;
-
-    /// 1/k for k = 0..=K_MAX + 1 (entry 0 unused).
-    const INV_INT: [f64; K_MAX + 2] = {
-        let mut t = [0.0; K_MAX + 2];
-        let mut k = 1;
-        while k < K_MAX + 2 {
-            t[k] = 1.0 / k as f64;
-            k += 1;
-        }
-        t
-    };
-
     /// A quadrature rule in blocks of `W` lanes; padding lanes repeat node 0 with weight 0
-    /// (finite wherever a real node is, contributing exactly 0). `pow[(m − 1)·nb + b]` holds
-    /// u^m of block b, m = 1..K_MAX.
+    /// (finite wherever a real node is, contributing exactly 0).
     #[derive(Debug, Clone)]
     pub struct Blocks {
         pub u: Vec<[f64; W]>,
         pub w: Vec<[f64; W]>,
-        pub pow: Vec<[f64; W]>,
     }
 
     impl Blocks {
@@ -677,13 +662,7 @@ mod fast {
                 u[i / W][i % W] = rule.u[i];
                 w[i / W][i % W] = rule.w[i];
             }
-            let mut pow = Vec::with_capacity(K_MAX * nb);
-            for m in 1..=K_MAX {
-                for ub in &u {
-                    pow.push(ub.map(|v| v.powi(m as i32)));
-                }
-            }
-            Blocks { u, w, pow }
+            Blocks { u, w }
         }
     }
 
@@ -811,36 +790,102 @@ mod fast {
         c
     }
 
-    /// sin r = r·(1 − r²/3! + ... + r^16/17!), |r| ≤ π/4: truncation below 1e-19.
-    const SIN: [f64; 9] = inv_factorials::<9>(1, 2, true);
-    /// vers r = 1 − cos r = r²·(1/2! − r²/4! + ... + r^16/18!), |r| ≤ π/4.
-    const VERS: [f64; 9] = inv_factorials::<9>(2, 2, true);
-    /// The same series, shortened for |r| ≤ 1/4 (truncation below 1e-17).
+    // Polynomial coefficients. The `*_MM` sets are near-minimax fits (Chebyshev
+    // interpolation in 50-digit arithmetic, coefficients rounded to f64; max relative error
+    // of the rounded polynomial on its interval as stated, below 2^-56 = 1.4e-17 in every
+    // case); the others are Taylor series. The kernels' accuracy against std (< 2 ulp) is
+    // tested in `fast_kernels_are_accurate`.
+
+    /// sin r/r as a polynomial in z = r², |r| ≤ π/4 (error 1.3e-17).
+    const SIN_MM: [f64; 7] = [
+        1.0,
+        -0.16666666666666616,
+        0.008333333333320363,
+        -0.000198412698286503,
+        2.755731337640013e-06,
+        -2.5050716974102745e-08,
+        1.5894736651849094e-10,
+    ];
+    /// vers r/r² = (1 − cos r)/r² in z = r², |r| ≤ π/4 (error 1.5e-18).
+    const VERS_MM: [f64; 7] = [
+        0.5,
+        -0.04166666666666664,
+        0.0013888888888880775,
+        -2.480158729369346e-05,
+        2.7557315566341895e-07,
+        -2.0875886738047052e-09,
+        1.1367998654022494e-11,
+    ];
+    /// Taylor series of sin r/r and vers r/r² in z = r² for |r| ≤ 1/4 (truncation < 1e-17).
     const SIN6: [f64; 6] = inv_factorials::<6>(1, 2, true);
     const VERS6: [f64; 6] = inv_factorials::<6>(2, 2, true);
-    /// exp r = Σ r^k/k!, k ≤ 13, |r| ≤ ln2/2: truncation below 5e-18.
-    const EXP: [f64; 14] = inv_factorials::<14>(0, 1, false);
-    /// (e^r − 1)/r = Σ r^k/(k+1)!, k ≤ 12 (with range reduction, |r| ≤ ln2/2).
-    const EXPM1: [f64; 13] = inv_factorials::<13>(1, 1, false);
-    /// The same series without reduction: k ≤ 12 for |x| ≤ 0.34 (truncation < 3e-17),
-    /// k ≤ 9 for |x| ≤ 1/8 (< 3e-17).
-    const EXPM1_10: [f64; 10] = inv_factorials::<10>(1, 1, false);
-    /// atanh series: ln m = 2s·Σ s^(2k)/(2k+1), k ≤ 10, |s| ≤ 0.1716: truncation < 3e-17.
-    const ATANH: [f64; 11] = {
-        let mut c = [0.0; 11];
-        let mut k = 0;
-        while k < 11 {
-            c[k] = 2.0 / (2 * k + 1) as f64;
-            k += 1;
-        }
-        c
-    };
+    /// e^r, |r| ≤ ln2/2 (error 4.5e-19).
+    const EXP_MM: [f64; 13] = [
+        1.0,
+        1.0,
+        0.5,
+        0.16666666666666702,
+        0.04166666666666669,
+        0.008333333333309528,
+        0.001388888888887189,
+        0.00019841269909217103,
+        2.4801587350110797e-05,
+        2.7557224958392247e-06,
+        2.7557251904174645e-07,
+        2.511486952878343e-08,
+        2.0921579965040036e-09,
+    ];
+    /// (e^x − 1)/x, |x| ≤ ln2/2 (error 1.8e-18): the reduced argument of `exp_m1` and
+    /// tier MID without reduction.
+    const EXPM1_MM: [f64; 12] = [
+        1.0,
+        0.5,
+        0.1666666666666668,
+        0.04166666666666668,
+        0.008333333333319601,
+        0.0013888888888879082,
+        0.00019841269890047113,
+        2.480158733642132e-05,
+        2.7557240918578656e-06,
+        2.755726330147453e-07,
+        2.511003760607976e-08,
+        2.091812945504989e-09,
+    ];
+    /// (e^x − 1)/x, |x| ≤ 1/8 (error 1.1e-17): tier SMALL.
+    const EXPM1_SMALL_MM: [f64; 9] = [
+        1.0,
+        0.49999999999999944,
+        0.1666666666666666,
+        0.041666666667159555,
+        0.00833333333337814,
+        0.0013888887753297243,
+        0.00019841268808950876,
+        2.481127714200542e-05,
+        2.7566127929189027e-06,
+    ];
+    /// (e^x − 1)/x = Σ x^k/(k+1)!, k ≤ 6, |x| ≤ 1/64 (truncation < 6e-18): lateral tier.
+    const EXPM1_7: [f64; 7] = inv_factorials::<7>(1, 1, false);
+    /// ln m = s·P(s²), s = (m − 1)/(m + 1), P(z) = 2·atanh(√z)/√z, |s| ≤ 0.1716
+    /// (error 3.0e-18).
+    const ATANH_MM: [f64; 8] = [
+        2.0,
+        0.6666666666666765,
+        0.3999999999930234,
+        0.2857142876064168,
+        0.22222197056725942,
+        0.1818363168023494,
+        0.15312528148213864,
+        0.14809710362227382,
+    ];
 
     /// (sin r, 1 − cos r) for |r| ≤ π/4.
     #[inline(always)]
     fn sin_vers<const F: bool>(r: f64) -> (f64, f64) {
         let z = r * r;
-        (r * horner::<F, 9>(z, &SIN), z * horner::<F, 9>(z, &VERS))
+        (
+            r * horner::<F, 7>(z, &SIN_MM),
+            z * horner::<F, 7>(z, &VERS_MM),
+        )
     }
 
     /// 1.5·2^52: adding it rounds to an integer held in the low mantissa bits.
@@ -877,7 +922,7 @@ mod fast {
     #[inline(always)]
     fn exp<const F: bool>(x: f64) -> f64 {
         let (r, s1, s2) = reduce_exp::<F>(x);
-        horner::<F, 14>(r, &EXP) * s1 * s2
+        horner::<F, 13>(r, &EXP_MM) * s1 * s2
     }
 
     /// e^x − 1 for any x, accurate near 0: 2^n·(e^r − 1) + (2^n − 1), where 2^n − 1 is
@@ -885,7 +930,7 @@ mod fast {
     #[inline(always)]
     fn exp_m1<const F: bool>(x: f64) -> f64 {
         let (r, s1, s2) = reduce_exp::<F>(x);
-        let pm1 = r * horner::<F, 13>(r, &EXPM1);
+        let pm1 = r * horner::<F, 12>(r, &EXPM1_MM);
         let s = s1 * s2;
         mad::<F>(s, pm1, s - 1.0)
     }
@@ -900,10 +945,16 @@ mod fast {
     #[inline(always)]
     fn exp_m1_tier<const F: bool, const T: u8>(x: f64) -> f64 {
         match T {
-            TIER_SMALL => x * horner::<F, 10>(x, &EXPM1_10),
-            TIER_MID => x * horner::<F, 13>(x, &EXPM1),
+            TIER_SMALL => x * horner::<F, 9>(x, &EXPM1_SMALL_MM),
+            TIER_MID => x * horner::<F, 12>(x, &EXPM1_MM),
             _ => exp_m1::<F>(x),
         }
+    }
+
+    /// `exp_m1` for |x| ≤ 1/64: Σ x^k/k!, k ≤ 7 (truncation below 6e-18).
+    #[inline(always)]
+    fn exp_m1_tiny<const F: bool>(x: f64) -> f64 {
+        x * horner::<F, 7>(x, &EXPM1_7)
     }
 
     /// `sin_vers` for the node angles of tier `T`.
@@ -931,7 +982,7 @@ mod fast {
         let kf = f64::from_bits(0x4330_0000_0000_0000 | kb) - (4503599627370496.0 + 1024.0) - k_off;
         let f = m - 1.0;
         let s = f / (2.0 + f);
-        let lm = s * horner::<F, 11>(s * s, &ATANH);
+        let lm = s * horner::<F, 8>(s * s, &ATANH_MM);
         mad::<F>(kf, LN2_HI, mad::<F>(kf, LN2_LO, lm))
     }
 
@@ -985,103 +1036,144 @@ mod fast {
         tan_phi: f64,
     }
 
-    /// How the lateral integrals are formed.
+    /// Lateral integrals: none (β = 0), or per node with expm1 of tier `T`, or per node with
+    /// the short series for |κ·(θ_en − θ)| ≤ 1/64 (small slip angles).
     const LAT_NONE: u8 = 0;
-    /// Per node, one expm1 per region.
-    const LAT_NODES: u8 = 1;
-    /// From the moments M_m = Σ τ_k w_k u_k^m (see `node_sums`).
-    const LAT_MOMENTS: u8 = 2;
+    const LAT_SAME: u8 = 1;
+    const LAT_TINY: u8 = 2;
 
     /// Sums Σσw, Σ τ(1−e^{−j1/kx})w, Σ τ(1−e^{−j2/kx})w and the lateral pair
     /// Σ τ(1−e^{−jy/ky})w, region 1 then 2.
-    ///
-    /// With `L = LAT_MOMENTS`, the lateral arguments are linear in the node: κ·a = z1·u
-    /// (z1 = κ·d1) and κ·(θ_en − θ2) = κ·span − z2·u (z2 = κ·d2), so with the moments
-    /// M_m = Σ τ_k w_k u_k^m (m ≤ K, u^m tabulated per node):
-    /// Σ τw·expm1(z1·u) = Σ_{m=1..K} z1^m/m!·M_m and
-    /// Σ τw·expm1(κ·span − z2·u) = e1·M_0 + (1 + e1)·Σ_{m=1..K} (−z2)^m/m!·M_m,
-    /// e1 = expm1(κ·span); `forces` chooses K so that the truncation is below 1.4e-17
-    /// relative (the tails are bounded by |z|^(K+1)/(K+1)!·M_1 with M_(K+1) ≤ M_1).
+    /// σ of a block (with sin a and vers a, which the shear part reuses): the long
+    /// dependency chain sin/vers → ln → exp.
     #[inline(always)]
-    fn node_sums<const F: bool, const L: u8, const T: u8>(
+    fn sigma_part<const F: bool, const T: u8>(p: &Pre, ub: &[f64; W]) -> [[f64; W]; 3] {
+        let mut out = [[0.0f64; W]; 3];
+        for l in 0..W {
+            let a = p.d1 * ub[l];
+            let (sa, va) = sin_vers_tier::<F, T>(a);
+            // cos θ − cos θ_en at θ = θ_en − a
+            let base = mad::<F>(p.sin_en, sa, -(p.cos_en * va));
+            let pos = base > 0.0;
+            let lb = ln::<F>(if pos { base * p.ratio } else { 1.0 });
+            // computed unconditionally, then selected (keeps the lanes branch-free)
+            let sigma = p.pressure * exp::<F>(p.n * lb);
+            out[0][l] = if pos { sigma } else { 0.0 };
+            out[1][l] = sa;
+            out[2][l] = va;
+        }
+        out
+    }
+
+    /// `node_sums` for exactly `NB` blocks, as straight-line passes: all σ chains first
+    /// (independent of each other, so they overlap in the out-of-order window), then the
+    /// shear parts.
+    #[inline(always)]
+    fn node_sums_fixed<const F: bool, const L: u8, const T: u8, const NB: usize>(
         p: &Pre,
-        blocks: &Blocks,
-        k_moments: usize,
+        ub: &[[f64; W]; NB],
+        wb: &[[f64; W]; NB],
     ) -> [f64; 5] {
-        let nb = blocks.u.len();
+        let mut s = [[[0.0f64; W]; 3]; NB];
+        for c in 0..NB {
+            s[c] = sigma_part::<F, T>(p, &ub[c]);
+        }
         let mut acc = [[0.0f64; W]; 5];
-        let mut mom = [[0.0f64; W]; K_MAX + 1];
-        for (bi, (ub, wb)) in blocks.u.iter().zip(&blocks.w).enumerate() {
-            let mut tws = [0.0f64; W];
-            for l in 0..W {
-                let (u, w) = (ub[l], wb[l]);
-                let a = p.d1 * u;
-                let b = p.d2 * u;
-                let (sa, va) = sin_vers_tier::<F, T>(a);
-                let (sb, vb) = sin_vers_tier::<F, T>(b);
-                // cos θ − cos θ_en at θ = θ_en − a
-                let base = mad::<F>(p.sin_en, sa, -(p.cos_en * va));
-                let pos = base > 0.0;
-                let lb = ln::<F>(if pos { base * p.ratio } else { 1.0 });
-                let sigma = if pos {
-                    p.pressure * exp::<F>(p.n * lb)
+        for c in 0..NB {
+            shear_part::<F, L, T>(p, &ub[c], &wb[c], &s[c], &mut acc);
+        }
+        acc.map(|a| a.iter().sum::<f64>())
+    }
+
+    /// The shear part of a block: sin/vers of b, j1, j2, the expm1 and the accumulation.
+    #[inline(always)]
+    fn shear_part<const F: bool, const L: u8, const T: u8>(
+        p: &Pre,
+        ub: &[f64; W],
+        wb: &[f64; W],
+        s: &[[f64; W]; 3],
+        acc: &mut [[f64; W]; 5],
+    ) {
+        let [sigma, sa, va] = s;
+        for l in 0..W {
+            let (u, w) = (ub[l], wb[l]);
+            let (sa, va, sigma) = (sa[l], va[l], sigma[l]);
+            let a = p.d1 * u;
+            let b = p.d2 * u;
+            let (sb, vb) = sin_vers_tier::<F, T>(b);
+            let tau = mad::<F>(sigma, p.tan_phi, p.c); // Eq. 10
+            // j1 = w_r(a − f(sin θ_en − sin θ1)), j2 = w_r(θ_en − θ2 − f(sin θ_en − sin θ2))
+            let ds1 = mad::<F>(p.sin_en, va, p.cos_en * sa);
+            let j1 = p.w_r * mad::<F>(-p.f, ds1, a);
+            let ds2 = mad::<F>(p.sin_ex, vb, mad::<F>(-p.cos_ex, sb, p.dsin));
+            let back = p.span - b;
+            let j2 = p.w_r * mad::<F>(-p.f, ds2, back);
+            // τ·(1 − e^(−j/k)) = −τ·expm1(−j/k)
+            let e1 = exp_m1_tier::<F, T>(j1 * p.neg_inv_kx);
+            let e2 = exp_m1_tier::<F, T>(j2 * p.neg_inv_kx);
+            let tw = tau * w;
+            acc[0][l] = mad::<F>(sigma, w, acc[0][l]);
+            acc[1][l] = mad::<F>(-tw, e1, acc[1][l]);
+            acc[2][l] = mad::<F>(-tw, e2, acc[2][l]);
+            if L != LAT_NONE {
+                let (ey1, ey2) = if L == LAT_TINY {
+                    (
+                        exp_m1_tiny::<F>(p.kappa * a),
+                        exp_m1_tiny::<F>(p.kappa * back),
+                    )
                 } else {
-                    0.0
+                    (
+                        exp_m1_tier::<F, T>(p.kappa * a),
+                        exp_m1_tier::<F, T>(p.kappa * back),
+                    )
                 };
-                let tau = mad::<F>(sigma, p.tan_phi, p.c);
-                // j1 = w_r(a − f(sin θ_en − sin θ1)), j2 = w_r(θ_en − θ2 − f(sin θ_en − sin θ2))
-                let ds1 = mad::<F>(p.sin_en, va, p.cos_en * sa);
-                let j1 = p.w_r * mad::<F>(-p.f, ds1, a);
-                let ds2 = mad::<F>(p.sin_ex, vb, mad::<F>(-p.cos_ex, sb, p.dsin));
-                let back = p.span - b;
-                let j2 = p.w_r * mad::<F>(-p.f, ds2, back);
-                // τ·(1 − e^(−j/k)) = −τ·expm1(−j/k)
-                let e1 = exp_m1_tier::<F, T>(j1 * p.neg_inv_kx);
-                let e2 = exp_m1_tier::<F, T>(j2 * p.neg_inv_kx);
-                let tw = tau * w;
-                tws[l] = tw;
-                acc[0][l] = mad::<F>(sigma, w, acc[0][l]);
-                acc[1][l] = mad::<F>(-tw, e1, acc[1][l]);
-                acc[2][l] = mad::<F>(-tw, e2, acc[2][l]);
-                if L == LAT_NODES {
-                    let ey1 = exp_m1_tier::<F, T>(p.kappa * a);
-                    let ey2 = exp_m1_tier::<F, T>(p.kappa * back);
-                    acc[3][l] = mad::<F>(-tw, ey1, acc[3][l]);
-                    acc[4][l] = mad::<F>(-tw, ey2, acc[4][l]);
-                }
-            }
-            if L == LAT_MOMENTS {
-                for l in 0..W {
-                    mom[0][l] += tws[l];
-                }
-                for (mm, pw) in mom[1..=k_moments]
-                    .iter_mut()
-                    .zip(blocks.pow.iter().skip(bi).step_by(nb))
-                {
-                    for l in 0..W {
-                        mm[l] = mad::<F>(tws[l], pw[l], mm[l]);
-                    }
-                }
+                acc[3][l] = mad::<F>(-tw, ey1, acc[3][l]);
+                acc[4][l] = mad::<F>(-tw, ey2, acc[4][l]);
             }
         }
-        let mut sums = acc.map(|a| a.iter().sum::<f64>());
-        if L == LAT_MOMENTS {
-            let m: [f64; K_MAX + 1] = mom.map(|a| a.iter().sum::<f64>());
-            let (z1, z2) = (p.kappa * p.d1, -p.kappa * p.d2);
-            // Σ_{m=1..K} z^m/m!·M_m by Horner in z, from the highest order down.
-            let series = |z: f64| {
-                let mut acc = 0.0;
-                for k in (1..=k_moments).rev() {
-                    acc = mad::<F>(acc, z * INV_INT[k + 1], m[k]);
-                }
-                // acc = M_1 + z/2·(M_2 + z/3·(...)); times z gives Σ z^m/m!·M_m.
-                acc * z
-            };
-            let e1 = exp_m1::<F>(p.kappa * p.span);
-            sums[3] = -series(z1);
-            sums[4] = -mad::<F>(e1, m[0], (1.0 + e1) * series(z2));
+    }
+
+    #[inline(always)]
+    fn node_sums<const F: bool, const L: u8, const T: u8>(p: &Pre, blocks: &Blocks) -> [f64; 5] {
+        let (u, w) = (&blocks.u[..], &blocks.w[..]);
+        // The default 10 nodes are 3 blocks; other small counts get the same treatment.
+        match u.len() {
+            1 => {
+                return node_sums_fixed::<F, L, T, 1>(
+                    p,
+                    u.try_into().unwrap(),
+                    w.try_into().unwrap(),
+                );
+            }
+            2 => {
+                return node_sums_fixed::<F, L, T, 2>(
+                    p,
+                    u.try_into().unwrap(),
+                    w.try_into().unwrap(),
+                );
+            }
+            3 => {
+                return node_sums_fixed::<F, L, T, 3>(
+                    p,
+                    u.try_into().unwrap(),
+                    w.try_into().unwrap(),
+                );
+            }
+            _ => {}
         }
-        sums
+        let mut acc = [[0.0f64; W]; 5];
+        let nb = u.len();
+        // Software pipelining: block b + 1's σ chain is issued before block b's shear
+        // part, so that the two overlap in the out-of-order window.
+        let mut next = sigma_part::<F, T>(p, &u[0]);
+        for bi in 0..nb {
+            let cur = next;
+            if bi + 1 < nb {
+                next = sigma_part::<F, T>(p, &u[bi + 1]);
+            }
+            shear_part::<F, L, T>(p, &u[bi], &w[bi], &cur, &mut acc);
+        }
+        acc.map(|a| a.iter().sum::<f64>())
     }
 
     /// sin and cos of four angles at once.
@@ -1103,27 +1195,6 @@ mod fast {
             q[l] = a[l] / b[l];
         }
         q
-    }
-
-    /// Moments for the lateral integrals: the K ≤ K_MAX with
-    /// max(|z1|, |z2|)^K·max(1, d2/d1)/(K+1)! ≤ 2^-56, or 0 (use per-node expm1).
-    #[inline(always)]
-    fn lateral_moments(z: f64, d1: f64, d2: f64) -> usize {
-        let ratio = (d2 / d1).max(1.0);
-        static NOMOM: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-        if *NOMOM.get_or_init(|| std::env::var_os("GX_NOMOM").is_some())
-            || !(ratio <= 16.0 && z < 0.5)
-        {
-            return 0;
-        }
-        let mut bound = ratio;
-        for k in 1..=K_MAX {
-            bound *= z * INV_INT[k + 1];
-            if bound <= 1.4e-17 {
-                return k;
-            }
-        }
-        0
     }
 
     #[inline(always)]
@@ -1202,24 +1273,23 @@ mod fast {
         };
         let g_max = (1.0 - f * c_min).abs().max((1.0 - f * c_max).abs());
         let arg_x = w_r * span * g_max * inv_kx.abs();
-        let k_moments = if lateral {
-            lateral_moments(kappa.abs() * d1.max(d2), d1, d2)
-        } else {
-            0
-        };
-        let arg_y = if lateral && k_moments == 0 {
-            (kappa * span).abs()
-        } else {
-            0.0
-        };
-        // 1 % margin for the rounding of the bound itself.
-        let arg = 1.01 * arg_x.max(arg_y);
+        let arg_y = (kappa * span).abs();
+        // 1 % margin for the rounding of the bounds themselves.
+        let arg = 1.01 * arg_x;
         let small = arg <= 0.125 && d1.max(d2) <= 0.25;
         let mid = arg <= 0.34;
-        let lat = match (lateral, k_moments > 0) {
-            (false, _) => LAT_NONE,
-            (true, true) => LAT_MOMENTS,
-            (true, false) => LAT_NODES,
+        let lat = if !lateral {
+            LAT_NONE
+        } else if 1.01 * arg_y <= 1.0 / 64.0 {
+            LAT_TINY
+        } else {
+            LAT_SAME
+        };
+        // The lateral arguments set the tier when they use it.
+        let (small, mid) = if lat == LAT_SAME {
+            (small && 1.01 * arg_y <= 0.125, mid && 1.01 * arg_y <= 0.34)
+        } else {
+            (small, mid)
         };
         #[cfg(test)]
         TIERS.with(|t| {
@@ -1236,17 +1306,15 @@ mod fast {
         });
         let b = &m.blocks;
         let sums = match (lat, small, mid) {
-            (LAT_NONE, true, _) => node_sums::<F, LAT_NONE, TIER_SMALL>(&pre, b, 0),
-            (LAT_NONE, false, true) => node_sums::<F, LAT_NONE, TIER_MID>(&pre, b, 0),
-            (LAT_NONE, false, false) => node_sums::<F, LAT_NONE, TIER_ANY>(&pre, b, 0),
-            (LAT_MOMENTS, true, _) => node_sums::<F, LAT_MOMENTS, TIER_SMALL>(&pre, b, k_moments),
-            (LAT_MOMENTS, false, true) => node_sums::<F, LAT_MOMENTS, TIER_MID>(&pre, b, k_moments),
-            (LAT_MOMENTS, false, false) => {
-                node_sums::<F, LAT_MOMENTS, TIER_ANY>(&pre, b, k_moments)
-            }
-            (_, true, _) => node_sums::<F, LAT_NODES, TIER_SMALL>(&pre, b, 0),
-            (_, false, true) => node_sums::<F, LAT_NODES, TIER_MID>(&pre, b, 0),
-            (_, false, false) => node_sums::<F, LAT_NODES, TIER_ANY>(&pre, b, 0),
+            (LAT_NONE, true, _) => node_sums::<F, LAT_NONE, TIER_SMALL>(&pre, b),
+            (LAT_NONE, false, true) => node_sums::<F, LAT_NONE, TIER_MID>(&pre, b),
+            (LAT_NONE, false, false) => node_sums::<F, LAT_NONE, TIER_ANY>(&pre, b),
+            (LAT_TINY, true, _) => node_sums::<F, LAT_TINY, TIER_SMALL>(&pre, b),
+            (LAT_TINY, false, true) => node_sums::<F, LAT_TINY, TIER_MID>(&pre, b),
+            (LAT_TINY, false, false) => node_sums::<F, LAT_TINY, TIER_ANY>(&pre, b),
+            (_, true, _) => node_sums::<F, LAT_SAME, TIER_SMALL>(&pre, b),
+            (_, false, true) => node_sums::<F, LAT_SAME, TIER_MID>(&pre, b),
+            (_, false, false) => node_sums::<F, LAT_SAME, TIER_ANY>(&pre, b),
         };
         let area = w_w * w_r;
         let normal = area * (d1 + d2) * sums[0];
@@ -1291,7 +1359,8 @@ mod fast {
 
     #[cfg(test)]
     thread_local! {
-        /// How often each argument tier (0–2) and lateral mode (3–5) ran (tests only).
+        /// How often each argument tier (0–2) and lateral mode (3–5: none, same tier, tiny)
+        /// ran (tests only).
         pub static TIERS: std::cell::Cell<[u64; 6]> = const { std::cell::Cell::new([0; 6]) };
     }
 
@@ -1339,6 +1408,13 @@ mod fast {
                 super::exp_m1_tier::<true, S>(x)
             } else {
                 super::exp_m1_tier::<false, S>(x)
+            }
+        }
+        pub fn exp_m1_tiny(x: f64, fused: bool) -> f64 {
+            if fused {
+                super::exp_m1_tiny::<true>(x)
+            } else {
+                super::exp_m1_tiny::<false>(x)
             }
         }
         pub fn exp_m1_mid(x: f64, fused: bool) -> f64 {
@@ -1778,6 +1854,12 @@ mod tests {
                     rel(kernels::exp_m1_mid(y, fused), e) < 4e-16,
                     "exp_m1_mid({y})"
                 );
+                if y.abs() <= 1.0 / 64.0 {
+                    assert!(
+                        rel(kernels::exp_m1_tiny(y, fused), e) < 4e-16,
+                        "exp_m1_tiny({y})"
+                    );
+                }
                 if y.abs() <= 0.125 {
                     assert!(
                         rel(kernels::exp_m1_small(y, fused), e) < 4e-16,
