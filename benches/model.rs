@@ -14,6 +14,13 @@
 //! F_n, F_τx and p at the default node count against a 400-node reference, over the
 //! quadrature test's points and 2000 points spread over the reference study's ranges.
 //!
+//! * `paper/best_rate/...` (printed first): evaluations per second of the batch points
+//!   through the fast path and through the generic path, best of `GROUSER_BENCH_REPS`
+//!   (default 15) runs of 200,000: less sensitive to other work on a shared machine than
+//!   criterion's mean. `GROUSER_BENCH_NODES` changes the node count for these rates,
+//!   `GROUSER_BENCH_NO_RATES=1` skips them, `GROUSER_BENCH_PARTS=1` prints a breakdown of
+//!   one evaluation instead (see `parts`).
+//!
 //! Run: `cargo bench --bench model` (add `-- --quick` for a faster, rougher run).
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
@@ -246,8 +253,11 @@ fn bench_rates(_c: &mut Criterion) {
 criterion_group!(benches, bench_rates, bench_eval, bench_batch, bench_eq17);
 criterion_main!(benches);
 
-#[allow(dead_code)]
-pub fn parts() {
+/// `GROUSER_BENCH_PARTS=1`: where the time of one evaluation goes (best of 15 × 200k, ns
+/// per call): the batch point update alone, then that plus each of the domain check, the
+/// fast path's wheel forces (also with β = 0, no lateral integral) and the whole
+/// `evaluate`.
+fn parts() {
     let nodes: usize = std::env::var("GROUSER_BENCH_NODES")
         .ok()
         .and_then(|v| v.parse().ok())

@@ -16,7 +16,7 @@
 //! (region 1) and θ = θ_ex + (θ_max − θ_ex)·t³ (region 2) and Gauss–Legendre in t. With it
 //! the endpoint behaviour (cos θ − cos θ_en)^n becomes t^(3n+2), and — because Eq. 4's
 //! second branch maps θ_ex..θ_max linearly onto θ_en..θ_max — σ at the k-th node of
-//! region 2 *equals* σ at the k-th node of region 1. One cos, one power per node serve both
+//! region 2 *equals* σ at the k-th node of region 1. One ln and one exp per node serve both
 //! regions, and the same σ values feed the shear integrals (Eqs. 8–10).
 //!
 //! ## Rounding
@@ -621,20 +621,30 @@ impl PaperModel {
 /// the module docs), computed so that one evaluation needs few transcendental calls and
 /// its node loop runs in SIMD lanes:
 ///
-/// * a = d1·u and b = d2·u are in [0, π/4] on this path, so sin and vers = 1 − cos come
-///   from polynomials without range reduction.
+/// * The nodes are processed in blocks of `W` = 4 lanes (10 nodes = 3 blocks). a = d1·u
+///   and b = d2·u are in [0, π/4] on this path, so sin and vers = 1 − cos come from
+///   polynomials without range reduction.
 /// * σ = k·base^n with k = (c·K_c + ρ·g·w_w·K_p)·(w_r/w_w)^n is computed as
 ///   (c·K_c + ρ·g·w_w·K_p)·exp(n·ln(base·w_r/w_w)): one ln and one exp per node, none per
 ///   evaluation.
-/// * The per-evaluation angles (θ_en, θ_ex, φ, β, θ_max) go through one lane-parallel
-///   sin/cos; tan φ = sin φ/cos φ and tan(φ/2 + π/4) = (1 + sin φ)/cos φ.
-/// * exp, ln and sin/vers are branch-free polynomial kernels (Cody–Waite reduction,
-///   Taylor/atanh series to < 1 ulp truncation), written over blocks of `W` lanes so that
-///   LLVM vectorises them; on x86-64 an AVX2+FMA copy is selected at run time.
+/// * The per-evaluation angles (θ_en, θ_ex, φ, β) go through one lane-parallel sin/cos,
+///   the divisions through two lane-parallel divisions; tan(φ/2 + π/4) =
+///   (1 + sin φ)/cos φ, sin θ_max = sin θ_en − (sin θ_en·vers d1 + cos θ_en·sin d1).
+/// * exp, expm1, ln and sin/vers are branch-free polynomial kernels (Cody–Waite
+///   reduction where needed; near-minimax or Taylor coefficients, each below 1.4e-17
+///   truncation; evaluated by Estrin's scheme because the node loop is latency-bound).
+///   An exact bound on the expm1 arguments |j/k_x| and |j_y/k_y| (see `forces`) selects
+///   the cheapest kernel that is accurate for every node of the evaluation (tiers).
+/// * The σ chains (sin/vers → ln → exp) of all blocks are issued before the shear parts,
+///   so that they overlap in the out-of-order window.
+/// * Written over `[f64; W]` lanes so that LLVM vectorises them; on x86-64 an AVX2+FMA
+///   copy is selected at run time (AVX-512 would need Rust 1.89 for its target feature;
+///   the crate supports 1.85).
 ///
-/// The path declines (returns `None`) where its kernels would not be accurate: a or b
-/// beyond π/4, w_r/w_w outside [1e-150, 1e150], or non-finite intermediates. A test checks
-/// that it agrees with the generic path to 1e-12 relative over many points.
+/// The path declines (returns `None`) where its kernels would not apply: a or b beyond
+/// π/4, w_r/w_w outside [1e-150, 1e150]; non-finite results are recomputed by the generic
+/// path. A test checks that it agrees with the generic path to 1e-12 relative over many
+/// points and that every tier is exercised.
 mod fast {
     use super::{GrouserCount, PaperModel, Projection, ShearDisplacement, WheelForces};
     use crate::params::paper::idx;
@@ -890,20 +900,14 @@ mod fast {
 
     /// 1.5·2^52: adding it rounds to an integer held in the low mantissa bits.
     const MAGIC: f64 = 6755399441055744.0;
-    const LN2_HI: f64 = 6.93147180369123816490e-01;
-    const LN2_LO: f64 = 1.90821492927058770002e-10;
+    const LN2_HI: f64 = 0.693_147_180_369_123_8;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
 
     /// x = n·ln2 + r with |r| ≤ ln2/2: (r, s1, s2) with 2^n = s1·s2, both halves normal
     /// (their product is subnormal, 0 or inf where 2^n is).
     #[inline(always)]
     fn reduce_exp<const F: bool>(x: f64) -> (f64, f64, f64) {
-        let x = if x < -746.0 {
-            -746.0
-        } else if x > 710.0 {
-            710.0
-        } else {
-            x
-        };
+        let x = x.clamp(-746.0, 710.0); // NaN stays NaN
         let t = mad::<F>(x, std::f64::consts::LOG2_E, MAGIC);
         let n = t - MAGIC;
         let r = mad::<F>(-n, LN2_HI, x);
@@ -936,10 +940,12 @@ mod fast {
     }
 
     /// Argument tiers of the node loop (see `node_sums`): 0 = node angles ≤ 1/4 and
-    /// expm1 arguments ≤ 1/8, 1 = arguments ≤ 0.34, 2 = anything.
+    /// expm1 arguments ≤ 1/8, 1 = arguments ≤ 0.34, 2 = arguments ≤ 0.68, 3 = anything.
     const TIER_SMALL: u8 = 0;
     const TIER_MID: u8 = 1;
-    const TIER_ANY: u8 = 2;
+    /// Arguments ≤ 0.68: expm1(x) = e·(e + 2), e = expm1(x/2) by the MID polynomial.
+    const TIER_WIDE: u8 = 2;
+    const TIER_ANY: u8 = 3;
 
     /// `exp_m1` for the arguments of tier `T`.
     #[inline(always)]
@@ -947,6 +953,11 @@ mod fast {
         match T {
             TIER_SMALL => x * horner::<F, 9>(x, &EXPM1_SMALL_MM),
             TIER_MID => x * horner::<F, 12>(x, &EXPM1_MM),
+            TIER_WIDE => {
+                let h = 0.5 * x;
+                let e = h * horner::<F, 12>(h, &EXPM1_MM);
+                e * (e + 2.0)
+            }
             _ => exp_m1::<F>(x),
         }
     }
@@ -986,9 +997,9 @@ mod fast {
         mad::<F>(kf, LN2_HI, mad::<F>(kf, LN2_LO, lm))
     }
 
-    const PIO2_1: f64 = 1.57079632673412561417e+00;
-    const PIO2_2: f64 = 6.07710050630396597660e-11;
-    const PIO2_3: f64 = 2.02226624871116645580e-21;
+    const PIO2_1: f64 = 1.570_796_326_734_125_6;
+    const PIO2_2: f64 = 6.077_100_506_303_966e-11;
+    const PIO2_3: f64 = 2.022_266_248_711_166_5e-21;
 
     /// (sin x, cos x) for |x| ≤ 1e5 (Cody–Waite reduction by π/2 in three parts).
     #[inline(always)]
@@ -1278,6 +1289,7 @@ mod fast {
         let arg = 1.01 * arg_x;
         let small = arg <= 0.125 && d1.max(d2) <= 0.25;
         let mid = arg <= 0.34;
+        let wide = arg <= 0.68;
         let lat = if !lateral {
             LAT_NONE
         } else if 1.01 * arg_y <= 1.0 / 64.0 {
@@ -1286,35 +1298,42 @@ mod fast {
             LAT_SAME
         };
         // The lateral arguments set the tier when they use it.
-        let (small, mid) = if lat == LAT_SAME {
-            (small && 1.01 * arg_y <= 0.125, mid && 1.01 * arg_y <= 0.34)
+        let (small, mid, wide) = if lat == LAT_SAME {
+            let y = 1.01 * arg_y;
+            (small && y <= 0.125, mid && y <= 0.34, wide && y <= 0.68)
         } else {
-            (small, mid)
+            (small, mid, wide)
+        };
+        let tier = if small {
+            TIER_SMALL
+        } else if mid {
+            TIER_MID
+        } else if wide {
+            TIER_WIDE
+        } else {
+            TIER_ANY
         };
         #[cfg(test)]
         TIERS.with(|t| {
             let mut c = t.get();
-            c[if small {
-                0
-            } else if mid {
-                1
-            } else {
-                2
-            }] += 1;
-            c[3 + usize::from(lat)] += 1;
+            c[usize::from(tier)] += 1;
+            c[4 + usize::from(lat)] += 1;
             t.set(c);
         });
         let b = &m.blocks;
-        let sums = match (lat, small, mid) {
-            (LAT_NONE, true, _) => node_sums::<F, LAT_NONE, TIER_SMALL>(&pre, b),
-            (LAT_NONE, false, true) => node_sums::<F, LAT_NONE, TIER_MID>(&pre, b),
-            (LAT_NONE, false, false) => node_sums::<F, LAT_NONE, TIER_ANY>(&pre, b),
-            (LAT_TINY, true, _) => node_sums::<F, LAT_TINY, TIER_SMALL>(&pre, b),
-            (LAT_TINY, false, true) => node_sums::<F, LAT_TINY, TIER_MID>(&pre, b),
-            (LAT_TINY, false, false) => node_sums::<F, LAT_TINY, TIER_ANY>(&pre, b),
-            (_, true, _) => node_sums::<F, LAT_SAME, TIER_SMALL>(&pre, b),
-            (_, false, true) => node_sums::<F, LAT_SAME, TIER_MID>(&pre, b),
-            (_, false, false) => node_sums::<F, LAT_SAME, TIER_ANY>(&pre, b),
+        let sums = match (lat, tier) {
+            (LAT_NONE, TIER_SMALL) => node_sums::<F, LAT_NONE, TIER_SMALL>(&pre, b),
+            (LAT_NONE, TIER_MID) => node_sums::<F, LAT_NONE, TIER_MID>(&pre, b),
+            (LAT_NONE, TIER_WIDE) => node_sums::<F, LAT_NONE, TIER_WIDE>(&pre, b),
+            (LAT_NONE, _) => node_sums::<F, LAT_NONE, TIER_ANY>(&pre, b),
+            (LAT_TINY, TIER_SMALL) => node_sums::<F, LAT_TINY, TIER_SMALL>(&pre, b),
+            (LAT_TINY, TIER_MID) => node_sums::<F, LAT_TINY, TIER_MID>(&pre, b),
+            (LAT_TINY, TIER_WIDE) => node_sums::<F, LAT_TINY, TIER_WIDE>(&pre, b),
+            (LAT_TINY, _) => node_sums::<F, LAT_TINY, TIER_ANY>(&pre, b),
+            (_, TIER_SMALL) => node_sums::<F, LAT_SAME, TIER_SMALL>(&pre, b),
+            (_, TIER_MID) => node_sums::<F, LAT_SAME, TIER_MID>(&pre, b),
+            (_, TIER_WIDE) => node_sums::<F, LAT_SAME, TIER_WIDE>(&pre, b),
+            (_, _) => node_sums::<F, LAT_SAME, TIER_ANY>(&pre, b),
         };
         let area = w_w * w_r;
         let normal = area * (d1 + d2) * sums[0];
@@ -1359,9 +1378,9 @@ mod fast {
 
     #[cfg(test)]
     thread_local! {
-        /// How often each argument tier (0–2) and lateral mode (3–5: none, same tier, tiny)
+        /// How often each argument tier (0–3) and lateral mode (4–6: none, same tier, tiny)
         /// ran (tests only).
-        pub static TIERS: std::cell::Cell<[u64; 6]> = const { std::cell::Cell::new([0; 6]) };
+        pub static TIERS: std::cell::Cell<[u64; 7]> = const { std::cell::Cell::new([0; 7]) };
     }
 
     /// The AVX2+FMA copy (selected at run time).
@@ -1415,6 +1434,14 @@ mod fast {
                 super::exp_m1_tiny::<true>(x)
             } else {
                 super::exp_m1_tiny::<false>(x)
+            }
+        }
+        pub fn exp_m1_wide(x: f64, fused: bool) -> f64 {
+            use super::TIER_WIDE as T;
+            if fused {
+                super::exp_m1_tier::<true, T>(x)
+            } else {
+                super::exp_m1_tier::<false, T>(x)
             }
         }
         pub fn exp_m1_mid(x: f64, fused: bool) -> f64 {
@@ -1692,7 +1719,7 @@ mod tests {
         for opts in variants {
             let m = PaperModel::new(opts.clone());
             let mut fast_used = 0;
-            super::fast::TIERS.with(|t| t.set([0; 6]));
+            super::fast::TIERS.with(|t| t.set([0; 7]));
             let (mut of, mut og) = (vec![0.0; OUTPUTS.len()], vec![0.0; OUTPUTS.len()]);
             for x in &pts {
                 let (g, gp) = m.wheel_forces_generic(x);
@@ -1847,6 +1874,15 @@ mod tests {
                 x += 0.0137;
             }
             // the tiered kernels on their ranges
+            let mut y = -0.68;
+            while y <= 0.68 {
+                let e = y.exp_m1();
+                assert!(
+                    rel(kernels::exp_m1_wide(y, fused), e) < 5e-16,
+                    "exp_m1_wide({y})"
+                );
+                y += 0.000_41;
+            }
             let mut y = -0.34;
             while y <= 0.34 {
                 let e = y.exp_m1();
@@ -1885,7 +1921,7 @@ mod tests {
             assert!(kernels::exp(f64::NAN, fused).is_nan());
             assert!(rel(kernels::exp(-740.0, fused), (-740.0f64).exp()) < 1e-3); // subnormal
             for e in -1074..1024 {
-                for m in [1.0, 1.1, 1.3, 1.4142, 1.5, 1.9] {
+                for m in [1.0, 1.1, 1.3, 1.41, 1.42, 1.5, 1.9] {
                     let x = m * 2f64.powi(e);
                     if x.is_finite() && x > 0.0 {
                         let (a, b) = (kernels::ln(x, fused), x.ln());
@@ -1906,7 +1942,7 @@ mod tests {
                 x += 0.00731;
             }
             // relative accuracy next to the zeros used by the model (cos near π/2)
-            for x in [1.5707, 1.570796, 1.5707963, -1.5707963] {
+            for x in [1e-4, 1e-6, 1e-7, -1e-7].map(|d| std::f64::consts::FRAC_PI_2 - d) {
                 let (_, c) = kernels::sin_cos(x, fused);
                 assert!(rel(c, x.cos()) < 1e-15, "cos({x})");
             }
