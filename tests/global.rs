@@ -58,8 +58,10 @@ fn run(dir: &Path, study: &str, extra: &[&str]) -> std::process::Output {
     out
 }
 
-/// (parameter, index, method) -> (estimate, ci_low, ci_high, n_used)
-fn tidy(path: &Path) -> Vec<(String, String, String, f64, Option<f64>, Option<f64>, u64)> {
+/// (parameter, index, method, estimate, ci_low, ci_high, n_used)
+type Row = (String, String, String, f64, Option<f64>, Option<f64>, u64);
+
+fn tidy(path: &Path) -> Vec<Row> {
     let df = grouser::output::read(path).unwrap();
     let s = |c: &str| {
         df.column(c)
@@ -103,12 +105,7 @@ fn tidy(path: &Path) -> Vec<(String, String, String, f64, Option<f64>, Option<f6
         .collect()
 }
 
-fn find<'a>(
-    rows: &'a [(String, String, String, f64, Option<f64>, Option<f64>, u64)],
-    p: &str,
-    i: &str,
-    m: &str,
-) -> &'a (String, String, String, f64, Option<f64>, Option<f64>, u64) {
+fn find<'a>(rows: &'a [Row], p: &str, i: &str, m: &str) -> &'a Row {
     rows.iter()
         .find(|r| r.0 == p && r.1 == i && r.2 == m)
         .unwrap_or_else(|| panic!("no {p} {i} {m}"))

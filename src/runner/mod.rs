@@ -242,32 +242,6 @@ pub fn thread_count(requested: Option<usize>) -> usize {
         .unwrap_or(1)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn shards_partition_the_chunks() {
-        for (rows, chunk, n) in [
-            (1000u64, 64u64, 3u64),
-            (10, 4, 4),
-            (5, 100, 2),
-            (4096, 4096, 7),
-        ] {
-            let full = Plan::new(rows, chunk, None);
-            let mut covered = Vec::new();
-            for k in 0..n {
-                covered.extend(Plan::new(rows, chunk, Some((k, n))).chunks);
-            }
-            assert_eq!(covered, full.chunks.collect::<Vec<_>>());
-            let total: u64 = (0..n)
-                .map(|k| Plan::new(rows, chunk, Some((k, n))).rows())
-                .sum();
-            assert_eq!(total, rows);
-        }
-    }
-}
-
 /// The design rows `rows` mapped to parameter values, without evaluating a model (for
 /// `grouser sample`, so that an external model can evaluate them). Rows whose derived
 /// parameters fail get the `derived_error` status.
@@ -310,4 +284,30 @@ pub fn sample_chunk(
         }
     }
     res
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shards_partition_the_chunks() {
+        for (rows, chunk, n) in [
+            (1000u64, 64u64, 3u64),
+            (10, 4, 4),
+            (5, 100, 2),
+            (4096, 4096, 7),
+        ] {
+            let full = Plan::new(rows, chunk, None);
+            let mut covered = Vec::new();
+            for k in 0..n {
+                covered.extend(Plan::new(rows, chunk, Some((k, n))).chunks);
+            }
+            assert_eq!(covered, full.chunks.collect::<Vec<_>>());
+            let total: u64 = (0..n)
+                .map(|k| Plan::new(rows, chunk, Some((k, n))).rows())
+                .sum();
+            assert_eq!(total, rows);
+        }
+    }
 }
