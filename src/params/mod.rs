@@ -7,6 +7,21 @@
 
 use std::fmt;
 
+/// A `ParamSpec` literal: key, symbol, name, SI unit, domain, group (shared by the model
+/// registries below).
+macro_rules! p {
+    ($key:literal, $sym:literal, $name:literal, $unit:literal, $dom:expr, $grp:ident) => {
+        $crate::params::ParamSpec {
+            key: $key,
+            symbol: $sym,
+            name: $name,
+            unit: $unit,
+            domain: $dom,
+            group: $crate::params::Group::$grp,
+        }
+    };
+}
+
 pub mod paper;
 pub mod wong;
 
@@ -183,6 +198,13 @@ impl Registry {
     /// Keys in order.
     pub fn keys(&self) -> impl Iterator<Item = &'static str> + '_ {
         self.specs.iter().map(|p| p.key)
+    }
+
+    /// `did you mean `key`? ` for a close match of a misspelt key, or an empty string.
+    pub fn did_you_mean(&self, key: &str) -> String {
+        self.suggest(key)
+            .map(|s| format!("did you mean `{s}`? "))
+            .unwrap_or_default()
     }
 
     /// A close match for a misspelt key, for "did you mean" hints.

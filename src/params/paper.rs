@@ -1,21 +1,8 @@
 //! The 22 parameters of Hopkins & Zhu's rover model (Tables I and II), in the order the
 //! paper lists them, with SI units and the domain in which the model is defined.
 
-use super::{Domain, Group, ParamSpec, Registry};
+use super::{Domain, ParamSpec, Registry};
 use std::f64::consts::FRAC_PI_2;
-
-macro_rules! p {
-    ($key:literal, $sym:literal, $name:literal, $unit:literal, $dom:expr, $grp:ident) => {
-        ParamSpec {
-            key: $key,
-            symbol: $sym,
-            name: $name,
-            unit: $unit,
-            domain: $dom,
-            group: Group::$grp,
-        }
-    };
-}
 
 /// Parameters in the paper's table order: Table I (rover) then Table II (environment).
 pub static SPECS: [ParamSpec; 22] = [

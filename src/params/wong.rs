@@ -13,7 +13,7 @@
 //! Internally the model works on a fixed canonical vector (`slot`); `Layout` maps a
 //! registry position to its slot.
 
-use super::{Domain, Group, ParamSpec, Registry};
+use super::{Domain, ParamSpec, Registry};
 use std::f64::consts::FRAC_PI_2;
 use std::sync::OnceLock;
 
@@ -116,19 +116,6 @@ pub mod slot {
     pub const KAPPA_EX: usize = 23;
     /// Number of canonical slots.
     pub const COUNT: usize = 24;
-}
-
-macro_rules! p {
-    ($key:literal, $sym:literal, $name:literal, $unit:literal, $dom:expr, $grp:ident) => {
-        ParamSpec {
-            key: $key,
-            symbol: $sym,
-            name: $name,
-            unit: $unit,
-            domain: $dom,
-            group: Group::$grp,
-        }
-    };
 }
 
 const WHEEL: [(usize, ParamSpec); 5] = [

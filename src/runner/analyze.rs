@@ -315,13 +315,7 @@ pub fn analyze(
     }
 
     // Morris.
-    if let (
-        true,
-        DesignSpec::Morris {
-            trajectories,
-            levels,
-        },
-    ) = (study.analyses.morris, &study.design)
+    if let (true, DesignSpec::Morris { trajectories, .. }) = (study.analyses.morris, &study.design)
     {
         // Morris needs the unit-space grid points: rebuild them from the design.
         if let Ok(design) = study.design.build(d, seed) {
@@ -329,7 +323,6 @@ pub fn analyze(
             for i in 0..n_rows {
                 design.point(i as u64, &mut x[i * d..(i + 1) * d]);
             }
-            let _ = levels;
             for (o, y) in outs.iter().zip(&ev.outputs) {
                 let opts = morris::MorrisOptions {
                     bootstrap: 100,

@@ -119,10 +119,7 @@ pub fn compile_all(
                     }
                 }
                 None => {
-                    let hint = registry
-                        .suggest(id)
-                        .map(|s| format!("did you mean `{s}`? "))
-                        .unwrap_or_default();
+                    let hint = registry.did_you_mean(id);
                     errors.push((
                         span.clone(),
                         key.clone(),

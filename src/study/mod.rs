@@ -654,10 +654,7 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
             for (key, kspan) in vals.keys() {
                 vals.mark_used(&key);
                 let Some(spec) = registry.get(&key) else {
-                    let hint = registry
-                        .suggest(&key)
-                        .map(|s| format!("did you mean `{s}`? "))
-                        .unwrap_or_default();
+                    let hint = registry.did_you_mean(&key);
                     src.error(
                         kspan,
                         &format!("base.values.{key}"),
@@ -751,10 +748,7 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
             t.mark_used(&key);
             let kp = format!("vary.{key}");
             let Some(pi) = registry.index(&key) else {
-                let hint = registry
-                    .suggest(&key)
-                    .map(|s| format!("did you mean `{s}`? "))
-                    .unwrap_or_default();
+                let hint = registry.did_you_mean(&key);
                 src.error(
                     kspan,
                     &kp,
@@ -821,10 +815,7 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
             let kp = format!("derived.{key}");
             let Some(pi) = registry.index(&key) else {
                 t.mark_used(&key);
-                let hint = registry
-                    .suggest(&key)
-                    .map(|s| format!("did you mean `{s}`? "))
-                    .unwrap_or_default();
+                let hint = registry.did_you_mean(&key);
                 src.error(
                     kspan,
                     &kp,
@@ -1437,10 +1428,7 @@ fn parse_calibration(
         for (key, kspan) in ft.keys() {
             let kp = format!("calibration.fit.{key}");
             let Some(pi) = registry.index(&key) else {
-                let hint = registry
-                    .suggest(&key)
-                    .map(|s| format!("did you mean `{s}`? "))
-                    .unwrap_or_default();
+                let hint = registry.did_you_mean(&key);
                 src.error(
                     kspan,
                     &kp,

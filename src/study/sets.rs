@@ -358,10 +358,7 @@ pub fn parse_set(path: &Path, text: &str, registry: Registry) -> Result<SetFile,
                 }
             }
             let Some(spec) = registry.get(&key) else {
-                let hint = registry
-                    .suggest(&key)
-                    .map(|s| format!("did you mean `{s}`? "))
-                    .unwrap_or_default();
+                let hint = registry.did_you_mean(&key);
                 src.error(
                     kspan,
                     &path_key,
