@@ -26,7 +26,9 @@
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use grouser::analysis::local::{LocalOptions, local_analysis};
 use grouser::model::Model;
-use grouser::model::paper::{DEFAULT_NODES, PaperModel, PaperOptions, REFERENCE, out};
+use grouser::model::paper::{
+    DEFAULT_NODES, PaperModel, PaperOptions, REFERENCE, check_points, out,
+};
 use grouser::params::paper::idx;
 use std::hint::black_box;
 
@@ -51,22 +53,7 @@ fn batch_point(x: &mut [f64], i: u64) {
 /// Points for the accuracy report: the quadrature test's points and a spread over the
 /// ranges of `studies/reference.toml`.
 fn accuracy_points() -> Vec<Vec<f64>> {
-    let mut pts = vec![REFERENCE.to_vec()];
-    for (k, v) in [
-        (idx::THETA_EN, 0.5),
-        (idx::N0, 0.5),
-        (idx::N0, 2.5),
-        (idx::S, 0.8),
-        (idx::S, -0.6),
-        (idx::A1, 0.05),
-        (idx::THETA_EX, -0.08),
-        (idx::K_X, 0.005),
-        (idx::BETA, 0.3),
-    ] {
-        let mut x = REFERENCE.to_vec();
-        x[k] = v;
-        pts.push(x);
-    }
+    let mut pts = check_points();
     let r = REFERENCE;
     for i in 0..2000u64 {
         let mut x = REFERENCE.to_vec();

@@ -1484,6 +1484,30 @@ mod fast {
     }
 }
 
+/// The paper's reference point and nine points spread over the domain (a large entry
+/// angle, low and high sinkage exponents, high and braking slips, a small a1, a deeper exit
+/// angle, a stiff shear modulus, a large slip angle): the points the quadrature test and the
+/// accuracy report of `benches/model.rs` check.
+pub fn check_points() -> Vec<Vec<f64>> {
+    let mut points = vec![REFERENCE.to_vec()];
+    for (k, v) in [
+        (idx::THETA_EN, 0.5),
+        (idx::N0, 0.5),
+        (idx::N0, 2.5),
+        (idx::S, 0.8),
+        (idx::S, -0.6),
+        (idx::A1, 0.05),
+        (idx::THETA_EX, -0.08),
+        (idx::K_X, 0.005),
+        (idx::BETA, 0.3),
+    ] {
+        let mut x = REFERENCE.to_vec();
+        x[k] = v;
+        points.push(x);
+    }
+    points
+}
+
 /// The paper's reference point (Tables I and II, c as the bare number 0.2 read as Pa),
 /// in registry order. The same values live, with provenance, in `data/`; a test checks that
 /// the two agree. φ = 0.5236 is the paper's printed value, not π/6.
@@ -1515,22 +1539,7 @@ mod tests {
     fn quadrature_converges() {
         // Default node count within 2e-8 relative of a 400-node reference, for the paper's
         // point and a spread of points across the domain (both option sets).
-        let mut points = vec![REFERENCE.to_vec()];
-        for (k, v) in [
-            (idx::THETA_EN, 0.5),
-            (idx::N0, 0.5),
-            (idx::N0, 2.5),
-            (idx::S, 0.8),
-            (idx::S, -0.6),
-            (idx::A1, 0.05),
-            (idx::THETA_EX, -0.08),
-            (idx::K_X, 0.005),
-            (idx::BETA, 0.3),
-        ] {
-            let mut x = REFERENCE.to_vec();
-            x[k] = v;
-            points.push(x);
-        }
+        let points = check_points();
         for opts in [PaperOptions::literal(), PaperOptions::best_supported()] {
             let m = PaperModel::new(opts.clone());
             for x in &points {
