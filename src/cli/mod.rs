@@ -322,7 +322,10 @@ fn cmd_run(
     let started = Instant::now();
     let summary =
         pool.install(|| runner::run(&study, model.as_ref(), design.as_ref(), &plan, &store, &obs))?;
-    let failed_total = output::count_failures(&chunk_dir, plan.chunks.clone())?;
+    // Failures of the chunks evaluated now are counted by the runner; only the chunks an
+    // earlier run committed are read back.
+    let failed_total = summary.failed
+        + output::count_failures(&chunk_dir, summary.resumed_chunks.iter().copied())?;
 
     if shard.is_none() {
         finish_outputs(

@@ -442,7 +442,7 @@ impl Manifest {
 }
 
 /// Number of failed rows in the given committed chunks.
-pub fn count_failures(dir: &Path, chunks: std::ops::Range<u64>) -> io::Result<u64> {
+pub fn count_failures(dir: &Path, chunks: impl IntoIterator<Item = u64>) -> io::Result<u64> {
     let mut n = 0;
     for c in chunks {
         let df = read(&chunk_path(dir, c))?;

@@ -176,6 +176,8 @@ pub struct Summary {
     pub failed: u64,
     /// Rows already committed by an earlier, interrupted run.
     pub resumed: u64,
+    /// The chunks those rows are in (their failures were counted by that run).
+    pub resumed_chunks: Vec<u64>,
     pub wall: Duration,
 }
 
@@ -193,11 +195,10 @@ pub fn run(
     let started = Instant::now();
     let done = store.committed()?;
     let todo: Vec<u64> = plan.chunks.clone().filter(|c| !done.contains(c)).collect();
-    let resumed: u64 = plan
-        .chunks
-        .clone()
-        .filter(|c| done.contains(c))
-        .map(|c| plan.rows_of(c).end - plan.rows_of(c).start)
+    let resumed_chunks: Vec<u64> = plan.chunks.clone().filter(|c| done.contains(c)).collect();
+    let resumed: u64 = resumed_chunks
+        .iter()
+        .map(|&c| plan.rows_of(c).end - plan.rows_of(c).start)
         .sum();
     observer.start(plan.rows(), resumed);
     let failed = AtomicU64::new(0);
@@ -217,6 +218,7 @@ pub fn run(
         evaluated: evaluated.into_inner(),
         failed: failed.into_inner(),
         resumed,
+        resumed_chunks,
         wall: started.elapsed(),
     })
 }
