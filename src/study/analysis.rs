@@ -1,0 +1,231 @@
+//! The `[analysis]` section: which analyses run after the design is evaluated (`Analyses`,
+//! `SobolSpec`, `PceSpec`) and which design each one needs.
+
+use super::design::DesignSpec;
+use super::diag::{self, Source, Table};
+use super::vary::Input;
+use crate::analysis::local::LocalOptions;
+use crate::model::OutputSpec;
+use crate::params::Registry;
+use crate::sampling::distributions::Distribution;
+
+/// Which analyses to run after the design has been evaluated.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Analyses {
+    pub local: Option<LocalOptions>,
+    pub sobol: Option<SobolSpec>,
+    pub morris: bool,
+    pub regression: bool,
+    pub dgsm: bool,
+    pub pce: Option<PceSpec>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct SobolSpec {
+    pub bootstrap: usize,
+    pub confidence: f64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct PceSpec {
+    pub degree: usize,
+    pub q_norm: f64,
+}
+
+/// Parse `[analysis]`, checked against the study's design and inputs.
+pub(super) fn parse(
+    src: &mut Source<'_>,
+    top: &mut Table<'_, '_>,
+    design: &DesignSpec,
+    model_outputs: &[OutputSpec],
+    inputs: &[Input],
+    registry: Registry,
+) -> Analyses {
+    let mut analyses = Analyses::default();
+    if let Some(mut t) = top.table(src, "analysis") {
+        if let Some(v) = t.raw("local") {
+            match v.get_ref() {
+                toml::de::DeValue::Boolean(true) => analyses.local = Some(LocalOptions::default()),
+                toml::de::DeValue::Boolean(false) => {}
+                toml::de::DeValue::Table(lt) => {
+                    let mut lt = Table::new("analysis.local", v.span(), lt);
+                    let mut o = LocalOptions::default();
+                    if let Some((h, span)) = lt.number(src, "h0") {
+                        if h <= 0.0 {
+                            src.error(
+                                span,
+                                "analysis.local.h0",
+                                format!("h0 must be > 0, got {h}"),
+                                "the paper uses h0 = 1e-6",
+                            );
+                        }
+                        o.h0 = h;
+                    }
+                    if let Some((i, _)) = lt.unsigned(src, "iterations") {
+                        o.iterations = i as usize;
+                    }
+                    if let Some((i, span)) = lt.unsigned(src, "discard") {
+                        if i as usize >= o.iterations {
+                            src.error(
+                                span,
+                                "analysis.local.discard",
+                                "discard must be smaller than iterations",
+                                "the paper discards 10 of 1000",
+                            );
+                        }
+                        o.discard = i as usize;
+                    }
+                    if let Some(outs) = lt.strings(src, "eq17_outputs") {
+                        o.eq17_outputs = outs
+                            .iter()
+                            .filter_map(|(k, span)| {
+                                let p = model_outputs.iter().position(|o| o.key == k);
+                                if p.is_none() {
+                                    src.error(
+                                        span.clone(),
+                                        "analysis.local.eq17_outputs",
+                                        format!("unknown output `{k}`"),
+                                        "use output keys such as \"p\"",
+                                    );
+                                }
+                                p
+                            })
+                            .collect();
+                    }
+                    lt.finish(src, &["h0", "iterations", "discard", "eq17_outputs"]);
+                    analyses.local = Some(o);
+                }
+                other => src.error(
+                    v.span(),
+                    "analysis.local",
+                    format!(
+                        "expected true, false or a table, found {}",
+                        diag::kind(other)
+                    ),
+                    "write local = true",
+                ),
+            }
+        }
+        if let Some(v) = t.raw("sobol") {
+            let mut spec = SobolSpec {
+                bootstrap: 100,
+                confidence: 0.95,
+            };
+            match v.get_ref() {
+                toml::de::DeValue::Boolean(b) => {
+                    if !b {
+                        spec.bootstrap = usize::MAX;
+                    }
+                }
+                toml::de::DeValue::Table(st) => {
+                    let mut st = Table::new("analysis.sobol", v.span(), st);
+                    if let Some((b, _)) = st.unsigned(src, "bootstrap") {
+                        spec.bootstrap = b as usize;
+                    }
+                    if let Some((c, span)) = st.number(src, "confidence") {
+                        if !(0.0 < c && c < 1.0) {
+                            src.error(
+                                span,
+                                "analysis.sobol.confidence",
+                                format!("confidence must be in (0, 1), got {c}"),
+                                "use 0.95",
+                            );
+                        }
+                        spec.confidence = c;
+                    }
+                    st.finish(src, &["bootstrap", "confidence"]);
+                }
+                other => src.error(
+                    v.span(),
+                    "analysis.sobol",
+                    format!("expected true or a table, found {}", diag::kind(other)),
+                    "write sobol = { bootstrap = 100 }",
+                ),
+            }
+            if spec.bootstrap != usize::MAX {
+                if !matches!(design, DesignSpec::Saltelli { .. }) {
+                    src.error(
+                        v.span(),
+                        "analysis.sobol",
+                        format!(
+                            "Sobol' indices need a saltelli design, this study's design is {}",
+                            design.kind()
+                        ),
+                        "set kind = \"saltelli\" under [design]",
+                    );
+                }
+                analyses.sobol = Some(spec);
+            }
+        }
+        if let Some((b, span)) = t.boolean(src, "morris") {
+            if b && !matches!(design, DesignSpec::Morris { .. }) {
+                src.error(
+                    span,
+                    "analysis.morris",
+                    format!(
+                        "Morris screening needs a morris design, this study's design is {}",
+                        design.kind()
+                    ),
+                    "set kind = \"morris\" under [design]",
+                );
+            }
+            analyses.morris = b;
+        }
+        for (key, slot) in [
+            ("regression", &mut analyses.regression),
+            ("dgsm", &mut analyses.dgsm),
+        ] {
+            if let Some((b, span)) = t.boolean(src, key) {
+                if b && !matches!(
+                    design,
+                    DesignSpec::MonteCarlo { .. }
+                        | DesignSpec::LatinHypercube { .. }
+                        | DesignSpec::Sobol { .. }
+                        | DesignSpec::Saltelli { .. }
+                ) {
+                    src.error(span, &format!("analysis.{key}"), format!("{key} needs a random design (monte-carlo, latin-hypercube, sobol or saltelli), this study's design is {}", design.kind()), "change [design] kind");
+                }
+                *slot = b;
+            }
+        }
+        if let Some(mut pt) = t.table(src, "pce") {
+            let degree = pt
+                .unsigned(src, "degree")
+                .map(|v| v.0 as usize)
+                .unwrap_or(4);
+            let q_norm = pt.number(src, "q_norm").map(|v| v.0).unwrap_or(1.0);
+            if !(q_norm > 0.0 && q_norm <= 1.0) {
+                src.error(
+                    pt.span.clone(),
+                    "analysis.pce.q_norm",
+                    format!("q_norm must be in (0, 1], got {q_norm}"),
+                    "use 1 (total degree) or e.g. 0.75 (hyperbolic)",
+                );
+            }
+            for inp in inputs {
+                if !matches!(
+                    inp.dist,
+                    Distribution::Uniform { .. } | Distribution::Normal { .. }
+                ) {
+                    src.error(
+                        pt.span.clone(),
+                        "analysis.pce",
+                        format!(
+                            "the PCE supports uniform and normal inputs; `{}` is {}",
+                            registry.specs[inp.param].key,
+                            inp.dist.kind()
+                        ),
+                        "use uniform or normal distributions for a PCE study",
+                    );
+                }
+            }
+            pt.finish(src, &["degree", "q_norm"]);
+            analyses.pce = Some(PceSpec { degree, q_norm });
+        }
+        t.finish(
+            src,
+            &["local", "sobol", "morris", "regression", "dgsm", "pce"],
+        );
+    }
+    analyses
+}

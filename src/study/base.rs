@@ -1,0 +1,137 @@
+//! The `[base]` section: parameter-set files and inline values, assembled into the base
+//! `ParamSet` (every parameter of the model, in SI).
+
+use super::diag::{Diagnostic, Source, Table};
+use super::sets;
+use crate::params::{ParamSet, Registry};
+use sha2::{Digest, Sha256};
+use std::path::Path;
+
+/// Parse `[base]` and assemble the base point. Diagnostics of the set files themselves go to
+/// `extra_diags`; `None` when the base is incomplete (the reason is reported).
+pub(super) fn parse(
+    src: &mut Source<'_>,
+    top: &mut Table<'_, '_>,
+    path: &Path,
+    study_dir: &Path,
+    registry: Registry,
+    hasher: &mut Sha256,
+    extra_diags: &mut Vec<Diagnostic>,
+) -> Option<ParamSet> {
+    let mut entries: Vec<(String, f64, Option<f64>, String)> = Vec::new();
+    let mut base_span = 0..0;
+    // A set file that cannot be read or parsed is reported once; the parameters it would
+    // have provided are then not reported as missing one by one.
+    let mut set_errors = false;
+    if let Some(mut t) = top.table(src, "base") {
+        base_span = t.span.clone();
+        if let Some(files) = t.strings(src, "sets") {
+            for (f, span) in files {
+                let p = study_dir.join(&f);
+                match std::fs::read_to_string(&p) {
+                    Err(e) => {
+                        set_errors = true;
+                        src.error(
+                            span,
+                            "base.sets",
+                            format!("cannot read parameter set `{}`: {e}", p.display()),
+                            "paths are relative to the study file's directory",
+                        )
+                    }
+                    Ok(settext) => {
+                        hasher.update(settext.as_bytes());
+                        match sets::parse_set(&p, &settext, registry) {
+                            Ok(set) => {
+                                for v in set.values {
+                                    entries.push((v.key, v.value, v.sd, v.provenance));
+                                }
+                            }
+                            Err(d) => {
+                                set_errors = true;
+                                extra_diags.extend(d)
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        if let Some(mut vals) = t.table(src, "values") {
+            for (key, kspan) in vals.keys() {
+                vals.mark_used(&key);
+                let Some(spec) = registry.get(&key) else {
+                    let hint = registry.did_you_mean(&key);
+                    src.error(
+                        kspan,
+                        &format!("base.values.{key}"),
+                        format!("unknown parameter `{key}`"),
+                        format!(
+                            "{hint}parameters: {}",
+                            registry.keys().collect::<Vec<_>>().join(", ")
+                        ),
+                    );
+                    continue;
+                };
+                let Some((v, vspan)) = vals.number(src, &key) else {
+                    continue;
+                };
+                if !spec.domain.contains(v) {
+                    src.error(
+                        vspan,
+                        &format!("base.values.{key}"),
+                        format!(
+                            "{} = {v} is outside its domain ({})",
+                            spec.symbol, spec.domain
+                        ),
+                        format!("give a value {} (SI unit {})", spec.domain, spec.unit),
+                    );
+                    continue;
+                }
+                // inline values override the set files
+                entries.retain(|e| e.0 != key);
+                let (line, _) = src.line_col(kspan.start);
+                entries.push((key, v, None, format!("{}:{line}", path.display())));
+            }
+        }
+        t.finish(src, &["sets", "values"]);
+    } else {
+        src.error(
+            0..0,
+            "base",
+            "missing [base] section",
+            "add [base] with sets = [\"../data/...\"] or values = { ... }",
+        );
+    }
+    match ParamSet::from_entries(registry, &entries) {
+        Ok(b) => Some(b),
+        Err(errs) => {
+            if !set_errors {
+                let missing: Vec<&str> = errs
+                    .iter()
+                    .filter_map(|e| match e {
+                        crate::params::SetError::Missing { key, .. } => Some(*key),
+                        _ => None,
+                    })
+                    .collect();
+                if missing.len() > 1 {
+                    src.error(
+                        base_span.clone(),
+                        "base",
+                        format!("{} parameters are missing: {}", missing.len(), missing.join(", ")),
+                        "name parameter-set files under `sets = [...]` (e.g. \"../data/rovers/khm.toml\", \"../data/soils/paper-table2.toml\"), or give the values under [base] values",
+                    );
+                }
+                for e in errs.iter().filter(|e| {
+                    missing.len() <= 1 || !matches!(e, crate::params::SetError::Missing { .. })
+                }) {
+                    src.error(
+                        base_span.clone(),
+                        "base",
+                        e.to_string(),
+                        "complete the parameter sets, or add the value under [base] values",
+                    );
+                }
+            }
+            None
+        }
+    }
+}

@@ -1,0 +1,289 @@
+//! The `[model]` section: which model a study runs (`ModelSpec`, `MODEL_NAMES`) and each
+//! model's options.
+
+use super::choice;
+use super::diag::{Source, Table};
+use crate::model::Model;
+use crate::model::paper::{GrouserCount, PaperModel, PaperOptions, Projection, ShearDisplacement};
+use crate::model::testfns::{GFunction, Ishigami, Linear};
+use crate::model::wong_reece::{Sidewall, WongReeceModel, WongReeceOptions};
+use crate::params::wong::{SinkageInput, SlipInput, SoilForm};
+
+/// The model a study runs, with its options.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ModelSpec {
+    Paper(PaperOptions),
+    WongReece(WongReeceOptions),
+    Ishigami,
+    GFunction,
+    Linear,
+}
+
+pub const MODEL_NAMES: &[&str] = &[
+    "paper-2023",
+    "wong-reece",
+    "ishigami",
+    "g-function",
+    "linear",
+];
+
+impl ModelSpec {
+    pub fn build(&self) -> Box<dyn Model> {
+        match self {
+            ModelSpec::Paper(o) => Box::new(PaperModel::new(o.clone())),
+            ModelSpec::WongReece(o) => Box::new(WongReeceModel::new(o.clone())),
+            ModelSpec::Ishigami => Box::new(Ishigami::default()),
+            ModelSpec::GFunction => Box::new(GFunction::default()),
+            ModelSpec::Linear => Box::new(Linear::default()),
+        }
+    }
+}
+
+/// Parse `[model]`; a missing section is reported and the default paper model returned.
+pub(super) fn parse(src: &mut Source<'_>, top: &mut Table<'_, '_>) -> ModelSpec {
+    let mut model = ModelSpec::Paper(PaperOptions::default());
+    match top.table(src, "model") {
+        Some(mut t) => {
+            let mname = choice(src, &mut t, "name", MODEL_NAMES).map(|v| v.0);
+            if mname.is_none() && t.table.get("name").is_none() {
+                src.error(
+                    t.span.clone(),
+                    "model.name",
+                    "missing `name`",
+                    format!(
+                        "add `name = \"paper-2023\"` (models: {})",
+                        MODEL_NAMES.join(", ")
+                    ),
+                );
+            }
+            let paper_keys = [
+                "preset",
+                "projection",
+                "shear_displacement",
+                "grouser_cohesion",
+                "grouser_count",
+                "wheels",
+                "weights",
+                "time",
+                "nodes",
+                "grouser_angle",
+            ];
+            match mname.as_deref() {
+                Some("paper-2023") | None => {
+                    let mut o = PaperOptions::default();
+                    if let Some((p, _)) =
+                        choice(src, &mut t, "preset", &["literal", "best-supported"])
+                    {
+                        o = if p == "literal" {
+                            PaperOptions::literal()
+                        } else {
+                            PaperOptions::best_supported()
+                        };
+                    }
+                    if let Some((v, _)) =
+                        choice(src, &mut t, "projection", &["none", "sin-theta-max"])
+                    {
+                        o.projection = if v == "none" {
+                            Projection::None
+                        } else {
+                            Projection::SinThetaMax
+                        };
+                    }
+                    if let Some((v, _)) = choice(
+                        src,
+                        &mut t,
+                        "shear_displacement",
+                        &["printed", "slip-factor"],
+                    ) {
+                        o.shear_displacement = if v == "printed" {
+                            ShearDisplacement::Printed
+                        } else {
+                            ShearDisplacement::SlipFactor
+                        };
+                    }
+                    if let Some((v, _)) = t.boolean(src, "grouser_cohesion") {
+                        o.grouser_cohesion = v;
+                    }
+                    if let Some((v, _)) =
+                        choice(src, &mut t, "grouser_count", &["ceil", "fractional"])
+                    {
+                        o.grouser_count = if v == "ceil" {
+                            GrouserCount::Ceil
+                        } else {
+                            GrouserCount::Fractional
+                        };
+                    }
+                    if let Some((v, span)) = t.unsigned(src, "wheels") {
+                        if v == 0 || v > 64 {
+                            src.error(
+                                span,
+                                "model.wheels",
+                                format!("wheels must be between 1 and 64, got {v}"),
+                                "give the number of identical wheels, e.g. 4",
+                            );
+                        } else {
+                            o.wheels = v as u32;
+                        }
+                    }
+                    if let Some((v, span)) = t.number(src, "time") {
+                        if v <= 0.0 {
+                            src.error(
+                                span,
+                                "model.time",
+                                format!("time must be > 0 s, got {v}"),
+                                "give the propagation time T in seconds, e.g. 1.0",
+                            );
+                        } else {
+                            o.time = v;
+                        }
+                    }
+                    if let Some(n) =
+                        nodes_option(src, &mut t, crate::model::paper::DEFAULT_NODES, 2e-8)
+                    {
+                        o.nodes = n;
+                    }
+                    if let Some((v, _)) = t.number(src, "grouser_angle") {
+                        o.grouser_angle = v;
+                    }
+                    if let Some(mut w) = t.table(src, "weights") {
+                        for (k, slot) in [
+                            ("normal", &mut o.weights.normal),
+                            ("shear", &mut o.weights.shear),
+                            ("grouser", &mut o.weights.grouser),
+                        ] {
+                            if let Some((v, _)) = w.number(src, k) {
+                                *slot = v;
+                            }
+                        }
+                        w.finish(src, &["normal", "shear", "grouser"]);
+                    }
+                    model = ModelSpec::Paper(o);
+                    let mut known = vec!["name"];
+                    known.extend(paper_keys);
+                    t.finish(src, &known);
+                }
+                Some("wong-reece") => {
+                    let mut o = WongReeceOptions::default();
+                    if let Some((v, _)) =
+                        choice(src, &mut t, "form", &["bekker", "reece", "reece-k"])
+                    {
+                        o.form = SoilForm::from_tag(&v).unwrap_or(SoilForm::Reece);
+                    }
+                    if let Some((v, _)) = choice(src, &mut t, "slip", &["ratio", "kinematic"]) {
+                        o.slip = if v == "ratio" {
+                            SlipInput::Ratio
+                        } else {
+                            SlipInput::Kinematic
+                        };
+                    }
+                    if let Some((v, _)) = choice(src, &mut t, "sinkage", &["entry-angle", "load"]) {
+                        o.sinkage = if v == "load" {
+                            SinkageInput::Load
+                        } else {
+                            SinkageInput::EntryAngle
+                        };
+                    }
+                    if let Some((v, _)) = t.boolean(src, "grouser_thrust") {
+                        o.grouser_thrust = v;
+                    }
+                    if let Some((v, _)) =
+                        choice(src, &mut t, "sidewall", &["off", "sin-beta", "ishigami"])
+                    {
+                        o.sidewall = match v.as_str() {
+                            "off" => Sidewall::Off,
+                            "ishigami" => Sidewall::Ishigami,
+                            _ => Sidewall::SinBeta,
+                        };
+                    }
+                    if let Some(n) =
+                        nodes_option(src, &mut t, crate::model::wong_reece::DEFAULT_NODES, 1e-9)
+                    {
+                        o.nodes = n;
+                    }
+                    if let Some((v, span)) = t.number(src, "max_entry_angle") {
+                        if !(v > 0.0 && v <= std::f64::consts::FRAC_PI_2) {
+                            src.error(
+                                span,
+                                "model.max_entry_angle",
+                                format!("max_entry_angle must be in (0, π/2], got {v}"),
+                                "give an angle in rad, e.g. 1.0",
+                            );
+                        } else {
+                            o.max_entry_angle = v;
+                        }
+                    }
+                    for k in paper_keys {
+                        if let Some(v) = t.raw(k) {
+                            src.error(
+                                v.span(),
+                                &format!("model.{k}"),
+                                format!("`{k}` is an option of paper-2023, not of wong-reece"),
+                                "remove it",
+                            );
+                        }
+                    }
+                    model = ModelSpec::WongReece(o);
+                    t.finish(
+                        src,
+                        &[
+                            "name",
+                            "form",
+                            "slip",
+                            "sinkage",
+                            "grouser_thrust",
+                            "sidewall",
+                            "nodes",
+                            "max_entry_angle",
+                        ],
+                    );
+                }
+                Some(other) => {
+                    model = match other {
+                        "ishigami" => ModelSpec::Ishigami,
+                        "g-function" => ModelSpec::GFunction,
+                        _ => ModelSpec::Linear,
+                    };
+                    for k in paper_keys {
+                        if let Some(v) = t.raw(k) {
+                            src.error(
+                                v.span(),
+                                &format!("model.{k}"),
+                                format!("`{k}` is an option of paper-2023, not of {other}"),
+                                "remove it",
+                            );
+                        }
+                    }
+                    t.finish(src, &["name"]);
+                }
+            }
+        }
+        None => src.error(
+            0..0,
+            "model",
+            "missing [model] section",
+            "add [model] with name = \"paper-2023\"",
+        ),
+    }
+    model
+}
+
+/// The `nodes` option of a wheel model (2 to 1000 Gauss-Legendre nodes per region).
+fn nodes_option(
+    src: &mut Source<'_>,
+    t: &mut Table<'_, '_>,
+    default: usize,
+    accuracy: f64,
+) -> Option<usize> {
+    let (v, span) = t.unsigned(src, "nodes")?;
+    if (2..=1000).contains(&v) {
+        Some(v as usize)
+    } else {
+        src.error(
+            span,
+            "model.nodes",
+            format!("nodes must be between 2 and 1000, got {v}"),
+            format!("the default {default} is within {accuracy:e} of a converged reference"),
+        );
+        None
+    }
+}
