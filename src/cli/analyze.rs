@@ -1,0 +1,74 @@
+//! `grouser analyze`: run a study's analyses on outputs produced by an external model.
+
+use super::common::{Fail, load};
+use grouser::output;
+use grouser::runner;
+use std::path::{Path, PathBuf};
+
+pub(super) fn cmd_analyze(
+    path: &Path,
+    outputs: &Path,
+    design_file: Option<PathBuf>,
+    out: Option<PathBuf>,
+) -> Result<u8, Fail> {
+    let study = load(path)?;
+    let model = study.model.build();
+    let design = study
+        .design
+        .build(study.inputs.len(), study.seed)
+        .map_err(|e| Fail(2, format!("error: {}: {e}", path.display())))?;
+    if let Some(df) = design_file {
+        let md = output::read_metadata(&df)?;
+        let hash = md
+            .iter()
+            .find(|(k, _)| k == "grouser.study_hash")
+            .map(|(_, v)| v.clone())
+            .unwrap_or_default();
+        if hash != study.hash {
+            return Err(Fail(
+                2,
+                format!(
+                    "error: {} was not written by `grouser sample {}` (study hash differs): regenerate the design",
+                    df.display(),
+                    path.display()
+                ),
+            ));
+        }
+    }
+    let rows = design.len() as usize;
+    let (names, cols) = output::global::read_external_outputs(outputs, rows)
+        .map_err(|e| Fail(2, format!("error: {e}")))?;
+    // Inputs are regenerated from the study (deterministic), not trusted from a file.
+    let ch = runner::sample_chunk(&study, design.as_ref(), 0, 0..design.len());
+    let inputs: Vec<Vec<f64>> = study
+        .inputs
+        .iter()
+        .map(|i| ch.params[i.param].clone())
+        .collect();
+    let valid: Vec<bool> = (0..rows)
+        .map(|r| ch.status[r] == runner::STATUS_OK && cols.iter().all(|c| c[r].is_finite()))
+        .collect();
+    let ev = grouser::runner::analyze::Evaluated {
+        inputs,
+        outputs: cols,
+        valid,
+    };
+    let res = grouser::runner::analyze::analyze(&study, None, &names, &ev, None);
+    for w in &res.warnings {
+        eprintln!("warning: {w}");
+    }
+    let dir = out.unwrap_or_else(|| study.output.clone());
+    std::fs::create_dir_all(&dir)?;
+    let md = output::study_metadata(&study, model.as_ref(), rows as u64);
+    let files = output::global::write_global(&dir, &res, &md)?;
+    for n in &names {
+        eprint!("{}", output::global::render_rankings(&res, n));
+    }
+    eprintln!(
+        "analysed {} outputs of {rows} rows; wrote {} in {}",
+        names.len(),
+        files.join(", "),
+        dir.display()
+    );
+    Ok(0)
+}

@@ -1,0 +1,33 @@
+//! `grouser validate`: check study files without running them.
+
+use super::common::{Fail, load};
+use std::path::PathBuf;
+
+pub(super) fn cmd_validate(studies: &[PathBuf]) -> Result<u8, Fail> {
+    let mut bad = false;
+    for p in studies {
+        match load(p) {
+            Ok(s) => {
+                let model = s.model.build();
+                let d = s
+                    .design
+                    .build(s.inputs.len(), s.seed)
+                    .map(|d| d.len())
+                    .unwrap_or(0);
+                println!(
+                    "{}: ok ({} model, {} design, {} varied, {} derived, {d} rows)",
+                    p.display(),
+                    model.name(),
+                    s.design.kind(),
+                    s.inputs.len(),
+                    s.derived.len()
+                );
+            }
+            Err(Fail(_, msg)) => {
+                eprintln!("{msg}");
+                bad = true;
+            }
+        }
+    }
+    Ok(if bad { 2 } else { 0 })
+}
