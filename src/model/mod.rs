@@ -7,6 +7,7 @@
 
 pub mod paper;
 pub mod quadrature;
+pub mod rover;
 pub mod testfns;
 pub mod wong_reece;
 
@@ -88,6 +89,48 @@ pub trait Model: Send + Sync {
     /// `None` when the model has no trajectory.
     fn evaluate_at(&self, x: &[f64], t: f64, out: &mut [f64]) -> Option<Result<(), Invalid>> {
         let _ = (x, t, out);
+        None
+    }
+    /// The columns of trajectory records, in the order `evaluate_trajectory` writes them.
+    /// By default the outputs themselves (evaluated at each record time).
+    fn trajectory_columns(&self) -> &'static [OutputSpec] {
+        self.outputs()
+    }
+    /// Evaluate at `x` into `out` and append one record of `trajectory_columns()` values per
+    /// time in `times` (ascending) to `records`. The default evaluates `evaluate_at` at
+    /// each time; models that integrate in time record along one integration.
+    fn evaluate_trajectory(
+        &self,
+        x: &[f64],
+        times: &[f64],
+        out: &mut [f64],
+        records: &mut Vec<f64>,
+    ) -> Result<(), Invalid> {
+        self.evaluate(x, out)?;
+        if times.is_empty() {
+            return Ok(());
+        }
+        let mut at = vec![0.0; self.outputs().len()];
+        for &t in times {
+            match self.evaluate_at(x, t, &mut at) {
+                Some(Ok(())) => records.extend_from_slice(&at),
+                Some(Err(e)) => return Err(e),
+                None => return Ok(()),
+            }
+        }
+        Ok(())
+    }
+    /// Exact derivatives with respect to parameter `k` of the outputs and of the records
+    /// `evaluate_trajectory` would write. `None` when the model has no such AD path.
+    fn derivative_trajectory(
+        &self,
+        x: &[f64],
+        k: usize,
+        times: &[f64],
+        out: &mut [f64],
+        records: &mut Vec<f64>,
+    ) -> Option<Result<(), Invalid>> {
+        let _ = (x, k, times, out, records);
         None
     }
     /// How the outputs depend on parameter `k` near `x`.

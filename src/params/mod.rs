@@ -23,6 +23,7 @@ macro_rules! p {
 }
 
 pub mod paper;
+pub mod rover;
 pub mod wong;
 
 /// The physical domain in which a model is defined for one parameter, on its own.
@@ -128,6 +129,8 @@ pub enum Group {
     Environment,
     /// Inputs of an analytic test function.
     Test,
+    /// Operating conditions of a traverse: drive commands and the initial state.
+    Operation,
 }
 
 /// One parameter of a model.

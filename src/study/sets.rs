@@ -5,13 +5,18 @@
 //! ```toml
 //! [set]
 //! name = "khm"
-//! model = "paper-2023"
+//! models = ["paper-2023", "rover"]   # or model = "paper-2023"
 //! source = "Hopkins & Zhu 2023, Table I"
 //!
 //! [values]
 //! w_w = { value = 0.00762, unit = "m", note = "..." }
 //! phi = { value = 30, unit = "deg", sd = 1 }
 //! ```
+//!
+//! A set that serves several models lists them under `models`; a value that belongs to
+//! one of the listed models but not to the model being loaded (e.g. the rover's inertia
+//! when the paper's single-wheel model reads the file) is skipped, not an error. Keys that
+//! belong to none of them are errors, as always.
 
 use super::diag::{Diagnostic, Source, Table};
 use crate::params::Registry;
@@ -196,6 +201,26 @@ const UNITS: &[Unit] = &[
         factor: 1.0,
     },
     Unit {
+        tag: "kg·m^2",
+        si: "kg·m^2",
+        factor: 1.0,
+    },
+    Unit {
+        tag: "g·cm^2",
+        si: "kg·m^2",
+        factor: 1e-7,
+    },
+    Unit {
+        tag: "N·m",
+        si: "N·m",
+        factor: 1.0,
+    },
+    Unit {
+        tag: "N·mm",
+        si: "N·m",
+        factor: 1e-3,
+    },
+    Unit {
         tag: "kN/m^3",
         si: "Pa/m",
         factor: 1e3,
@@ -236,7 +261,10 @@ pub struct SetValue {
 #[derive(Debug, Clone, PartialEq)]
 pub struct SetFile {
     pub name: String,
+    /// The models the set serves (`model = ...` or `models = [...]`), comma-separated.
     pub model: String,
+    /// A rover set's wheel count (`wheels = 4` under `[set]`), if it declares one.
+    pub wheels: Option<u64>,
     pub source: String,
     pub values: Vec<SetValue>,
     /// The pressure-sinkage form the set is written in (`form = "bekker"`, `"reece"` or
@@ -267,6 +295,30 @@ pub fn combined_form(sets: &[SetFile]) -> Result<Option<SoilForm>, String> {
     Ok(found.map(|f| f.0))
 }
 
+/// The models a set file may name.
+const SET_MODELS: &[&str] = &["paper-2023", "wong-reece", "rover"];
+
+/// Every parameter key a model can have (over all its option combinations).
+fn model_keys(model: &str) -> Option<Vec<&'static str>> {
+    use crate::params::wong::{SinkageInput, SlipInput, registry};
+    match model {
+        "paper-2023" => Some(crate::params::paper::REGISTRY.keys().collect()),
+        "wong-reece" => {
+            let mut keys = Vec::new();
+            for f in SoilForm::ALL {
+                for s in [SlipInput::Ratio, SlipInput::Kinematic] {
+                    for k in [SinkageInput::EntryAngle, SinkageInput::Load] {
+                        keys.extend(registry(f, s, k).keys());
+                    }
+                }
+            }
+            Some(keys)
+        }
+        "rover" => Some(crate::params::rover::all_keys()),
+        _ => None,
+    }
+}
+
 /// Read a set file's text for `registry`. Unknown parameters and units that do not fit
 /// are diagnostics; completeness is checked when the sets of a study are combined.
 pub fn parse_set(path: &Path, text: &str, registry: Registry) -> Result<SetFile, Vec<Diagnostic>> {
@@ -279,6 +331,9 @@ pub fn parse_set(path: &Path, text: &str, registry: Registry) -> Result<SetFile,
     let mut model = String::new();
     let mut source = String::new();
     let mut form: Option<(SoilForm, std::ops::Range<usize>)> = None;
+    let mut wheels = None;
+    // Keys of the other models a multi-model set serves: skipped, not unknown.
+    let mut foreign: Vec<&'static str> = Vec::new();
     let model_form = form_of_registry(registry);
     if let Some(mut set) = top.table(&mut src, "set") {
         name = set
@@ -302,20 +357,53 @@ pub fn parse_set(path: &Path, text: &str, registry: Registry) -> Result<SetFile,
                 ),
             }
         }
+        let mut listed: Vec<(String, std::ops::Range<usize>)> = Vec::new();
         if let Some((m, span)) = set.string(&mut src, "model") {
-            if m != "paper-2023" && m != "wong-reece" {
-                src.error(
-                    span,
+            listed.push((m, span));
+        }
+        if let Some(ms) = set.strings(&mut src, "models") {
+            listed.extend(ms);
+        }
+        for (m, span) in &listed {
+            match model_keys(m) {
+                Some(keys) => foreign.extend(keys),
+                None => src.error(
+                    span.clone(),
                     "set.model",
                     format!("unknown model `{m}`"),
-                    "use \"paper-2023\"",
+                    format!("use one of: {}", SET_MODELS.join(", ")),
+                ),
+            }
+        }
+        model = listed
+            .iter()
+            .map(|m| m.0.as_str())
+            .collect::<Vec<_>>()
+            .join(", ");
+        if let Some((w, span)) = set.unsigned(&mut src, "wheels") {
+            if crate::model::rover::WHEEL_COUNTS.contains(&(w as usize)) {
+                wheels = Some(w);
+            } else {
+                src.error(
+                    span,
+                    "set.wheels",
+                    format!("a rover has 1, 2, 4 or 6 wheels, not {w}"),
+                    "give the rover's wheel count",
                 );
             }
-            model = m;
         }
         set.finish(
             &mut src,
-            &["name", "source", "description", "kind", "model", "form"],
+            &[
+                "name",
+                "source",
+                "description",
+                "kind",
+                "model",
+                "models",
+                "form",
+                "wheels",
+            ],
         );
         if let (Some((f, span)), Some(mf)) = (&form, model_form) {
             if *f != mf {
@@ -356,6 +444,10 @@ pub fn parse_set(path: &Path, text: &str, registry: Registry) -> Result<SetFile,
                     vals.mark_used(&key);
                     continue;
                 }
+            }
+            if registry.get(&key).is_none() && foreign.contains(&key.as_str()) {
+                vals.mark_used(&key);
+                continue;
             }
             let Some(spec) = registry.get(&key) else {
                 let hint = registry.did_you_mean(&key);
@@ -464,6 +556,7 @@ pub fn parse_set(path: &Path, text: &str, registry: Registry) -> Result<SetFile,
         Ok(SetFile {
             name,
             model,
+            wheels,
             source,
             values,
             form: form.map(|f| f.0),
