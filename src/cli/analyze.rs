@@ -1,6 +1,7 @@
 //! `grouser analyze`: run a study's analyses on outputs produced by an external model.
 
-use super::common::{Fail, load};
+use super::common::{Fail, check_memory, check_out, load, lock_folder};
+use super::exit;
 use grouser::output;
 use grouser::runner;
 use std::path::{Path, PathBuf};
@@ -16,28 +17,27 @@ pub(super) fn cmd_analyze(
     let design = study
         .design
         .build(study.inputs.len(), study.seed)
-        .map_err(|e| Fail(2, format!("error: {}: {e}", path.display())))?;
+        .map_err(|e| Fail::input(format!("{}: {e}", path.display())))?;
     if let Some(df) = design_file {
-        let md = output::read_metadata(&df)?;
+        let md = output::read_metadata(&df).map_err(|e| Fail::input(format!("--design: {e}")))?;
         let hash = md
             .iter()
             .find(|(k, _)| k == "grouser.study_hash")
             .map(|(_, v)| v.clone())
             .unwrap_or_default();
         if hash != study.hash {
-            return Err(Fail(
-                2,
-                format!(
-                    "error: {} was not written by `grouser sample {}` (study hash differs): regenerate the design",
-                    df.display(),
-                    path.display()
-                ),
-            ));
+            return Err(Fail::input(format!(
+                "{} was not written by `grouser sample {}` (study hash differs): regenerate the design",
+                df.display(),
+                path.display()
+            )));
         }
     }
     let rows = design.len() as usize;
+    let cols = (study.registry.len() + 8) as u64;
+    check_memory(design.len(), cols, "the analyses").map_err(Fail::input)?;
     let (names, cols) = output::global::read_external_outputs(outputs, rows)
-        .map_err(|e| Fail(2, format!("error: {e}")))?;
+        .map_err(|e| Fail::input(format!("--outputs: {e}")))?;
     // Inputs are regenerated from the study (deterministic), not trusted from a file.
     let ch = runner::sample_chunk(&study, design.as_ref(), 0, 0..design.len());
     let inputs: Vec<Vec<f64>> = study
@@ -53,12 +53,23 @@ pub(super) fn cmd_analyze(
         outputs: cols,
         valid,
     };
+    let usable = ev.valid.iter().filter(|v| **v).count();
+    if usable == 0 {
+        return Err(Fail(
+            exit::FAILED_SAMPLES,
+            format!(
+                "error: {}: no row has finite values in every output column (and a valid design row): nothing could be analysed",
+                outputs.display()
+            ),
+        ));
+    }
     let res = grouser::runner::analyze::analyze(&study, None, &names, &ev, None);
     for w in &res.warnings {
         eprintln!("warning: {w}");
     }
     let dir = out.unwrap_or_else(|| study.output.clone());
-    std::fs::create_dir_all(&dir)?;
+    check_out(&dir, "the output folder")?;
+    let _lock = lock_folder(&dir)?;
     let md = output::study_metadata(&study, model.as_ref(), rows as u64);
     let files = output::global::write_global(&dir, &res, &md)?;
     for n in &names {
@@ -70,5 +81,9 @@ pub(super) fn cmd_analyze(
         files.join(", "),
         dir.display()
     );
-    Ok(0)
+    if files.is_empty() {
+        eprintln!("error: no analysis produced a result: nothing was written");
+        return Ok(exit::FAILED_SAMPLES);
+    }
+    Ok(exit::OK)
 }

@@ -1,7 +1,7 @@
 //! `grouser calibrate`: fit a wheel model's parameters to measured single-wheel data (the
 //! study's `[calibration]` section), validate the fit and write the calibration tables.
 
-use super::common::{Fail, load};
+use super::common::{Fail, check_out, load, lock_folder};
 use grouser::output;
 use std::path::{Path, PathBuf};
 
@@ -19,7 +19,13 @@ pub(super) fn cmd_calibrate(path: &Path, out: Option<PathBuf>) -> Result<u8, Fai
         )
     })?;
     let model = study.model.build();
-    let text = std::fs::read_to_string(&spec.data)?;
+    let text =
+        grouser::study::read_text(&spec.data, grouser::study::MAX_DATA_BYTES).map_err(|e| {
+            Fail::input(format!(
+                "cannot read the measurements {}: {e}",
+                spec.data.display()
+            ))
+        })?;
     let trials = calibrate::parse_single_wheel_csv(&text)
         .map_err(|e| Fail(2, format!("error: {}: {e}", spec.data.display())))?;
     let pick = |sel: &grouser::study::Selection| -> Vec<&Trial> {
@@ -186,7 +192,8 @@ pub(super) fn cmd_calibrate(path: &Path, out: Option<PathBuf>) -> Result<u8, Fai
         );
     }
     let dir = out.unwrap_or_else(|| study.output.clone());
-    std::fs::create_dir_all(&dir)?;
+    check_out(&dir, "the output folder")?;
+    let _lock = lock_folder(&dir)?;
     let md = output::study_metadata(&study, model.as_ref(), 0);
     output::write_table(
         &dir.join("calibration.parquet"),

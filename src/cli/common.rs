@@ -1,6 +1,9 @@
 //! Pieces the commands share: the `Fail` error with its exit code, loading a study, the
-//! progress bar, the host name and the run log.
+//! output folder's lock, the progress bar, the host name and the run log.
 
+use super::exit;
+use grouser::output::files;
+use grouser::output::lock::{self, LockError, OutputLock};
 use grouser::runner::Observer;
 use grouser::study::{self, Study, StudyError};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -10,17 +13,61 @@ use std::path::Path;
 /// An error with its exit code.
 pub(super) struct Fail(pub(super) u8, pub(super) String);
 
+impl Fail {
+    /// Bad input (exit 2): `msg` is printed after `error: `.
+    pub(super) fn input(msg: impl std::fmt::Display) -> Fail {
+        Fail(exit::INPUT, format!("error: {msg}"))
+    }
+    /// A run-time failure (exit 1).
+    pub(super) fn runtime(msg: impl std::fmt::Display) -> Fail {
+        Fail(exit::RUNTIME, format!("error: {msg}"))
+    }
+}
+
 impl From<std::io::Error> for Fail {
     fn from(e: std::io::Error) -> Self {
-        Fail(1, format!("error: {e}"))
+        Fail::runtime(e)
+    }
+}
+
+impl From<LockError> for Fail {
+    fn from(e: LockError) -> Self {
+        Fail::runtime(e)
     }
 }
 
 pub(super) fn load(path: &Path) -> Result<Study, Fail> {
     study::load(path).map_err(|e| match e {
-        StudyError::Read { .. } => Fail(2, format!("error: {e}")),
-        StudyError::Invalid(d) => Fail(2, d.to_string()),
+        StudyError::Invalid(d) => Fail(exit::INPUT, d.to_string()),
+        e => Fail::input(e),
     })
+}
+
+/// An output folder given on the command line or in a study must name a folder.
+pub(super) fn check_out(dir: &Path, what: &str) -> Result<(), Fail> {
+    if dir.as_os_str().is_empty() {
+        return Err(Fail::input(format!(
+            "{what} is empty: name an output folder, e.g. --out runs/mystudy"
+        )));
+    }
+    Ok(())
+}
+
+/// Create `dir` if needed and take its lock (exit 1 naming the holder if another process
+/// has it); temporary files a killed run left there are removed.
+pub(super) fn lock_folder(dir: &Path) -> Result<OutputLock, Fail> {
+    files::create_dir_all(dir)?;
+    let command: Vec<String> = std::env::args().collect();
+    let l = lock::acquire(dir, &command.join(" "))?;
+    if let Some(old) = &l.stale {
+        eprintln!(
+            "note: {} had a stale lock ({old}, no longer running): taken over",
+            dir.display()
+        );
+    }
+    files::remove_stale_temp_files(dir)?;
+    files::remove_stale_temp_files(&dir.join("chunks"))?;
+    Ok(l)
 }
 
 /// The indicatif progress bar, as a runner observer.
@@ -51,16 +98,39 @@ pub(super) fn bar() -> Bar {
     Bar(pb)
 }
 
-pub(super) fn hostname() -> String {
-    std::fs::read_to_string("/proc/sys/kernel/hostname")
-        .map(|h| h.trim().to_string())
-        .unwrap_or_else(|_| "unknown".into())
+pub(super) use grouser::output::lock::hostname;
+
+/// Memory this machine has available now (`MemAvailable`), in bytes.
+fn available_memory() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let kb: u64 = text
+        .lines()
+        .find_map(|l| l.strip_prefix("MemAvailable:"))?
+        .trim()
+        .trim_end_matches("kB")
+        .trim()
+        .parse()
+        .ok()?;
+    Some(kb * 1024)
 }
 
+/// Before holding `rows` rows of `cols` 8-byte values in memory, check that they fit in
+/// the memory available now; `Err` gives both figures and what to do.
+pub(super) fn check_memory(rows: u64, cols: u64, what: &str) -> Result<(), String> {
+    let need = rows.saturating_mul(cols).saturating_mul(8);
+    match available_memory() {
+        Some(have) if need > have => Err(format!(
+            "{what} needs about {:.1} GiB in memory ({rows} rows x {cols} values), but this machine has {:.1} GiB available: reduce n in [design]",
+            need as f64 / (1u64 << 30) as f64,
+            have as f64 / (1u64 << 30) as f64
+        )),
+        _ => Ok(()),
+    }
+}
+
+/// Append a line to `DIR/run.log` (never through a symbolic link).
 pub(super) fn append_run_log(dir: &Path, line: &str) -> std::io::Result<()> {
-    let mut f = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(dir.join("run.log"))?;
-    writeln!(f, "{line}")
+    let path = dir.join("run.log");
+    let mut f = files::append_nofollow(&path)?;
+    writeln!(f, "{line}").map_err(|e| files::io_kind_at("append to", &path, e))
 }

@@ -1,7 +1,7 @@
 //! `grouser local`: local sensitivity at the study's base point, as ranked tables and
 //! `local.parquet`.
 
-use super::common::{Fail, load};
+use super::common::{Fail, check_out, load, lock_folder};
 use grouser::analysis::local::local_analysis;
 use grouser::output;
 use std::path::{Path, PathBuf};
@@ -17,10 +17,10 @@ pub(super) fn cmd_local(path: &Path, out: Option<PathBuf>) -> Result<u8, Fail> {
         &opts,
     )
     .map_err(|e| {
-        Fail(
-            2,
-            format!("error: {}: the base point is invalid: {e}", path.display()),
-        )
+        Fail::input(format!(
+            "{}: the base point is invalid: {e}",
+            path.display()
+        ))
     })?;
     for &j in &study.outputs {
         if opts.eq17_outputs.contains(&j) || study.outputs.len() <= 3 {
@@ -28,8 +28,9 @@ pub(super) fn cmd_local(path: &Path, out: Option<PathBuf>) -> Result<u8, Fail> {
         }
     }
     let root = out.unwrap_or_else(|| study.output.clone());
-    std::fs::create_dir_all(&root)?;
-    let md = output::study_metadata(&study, model.as_ref(), 0);
+    check_out(&root, "the output folder")?;
+    let _lock = lock_folder(&root)?;
+    let md = output::study_metadata_with_text(&study, model.as_ref(), 0);
     output::tables::write_local(&root.join("local.parquet"), model.as_ref(), &r, md)?;
     eprintln!(
         "wrote {} ({} rows, {} model evaluations)",

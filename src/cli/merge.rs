@@ -1,13 +1,21 @@
-//! `grouser merge`: check that a set of shard folders is one complete sharded run, then
-//! assemble the final files from their chunks.
+//! `grouser merge`: check that a set of shard folders is one complete sharded run of one
+//! study (every chunk present exactly once, in the shard it belongs to, with a commit
+//! record of this study), then assemble the final files from their chunks (which verifies
+//! every chunk's bytes against its record).
 
-use super::common::{Fail, append_run_log, hostname, load};
+use super::common::{Fail, append_run_log, check_out, hostname, load, lock_folder};
 use super::run::finish_outputs;
+use grouser::output::checkpoint::{self, Expected};
 use grouser::output::{self, Manifest};
 use grouser::runner::Plan;
 use std::path::{Path, PathBuf};
 
+fn short(h: &str) -> &str {
+    h.get(..12).unwrap_or(h)
+}
+
 pub(super) fn cmd_merge(out: &Path, dirs: &[PathBuf]) -> Result<u8, Fail> {
+    check_out(out, "--out")?;
     // Collect shard folders: given directly, or inside a parent folder.
     let mut shard_dirs: Vec<PathBuf> = Vec::new();
     for d in dirs {
@@ -40,6 +48,11 @@ pub(super) fn cmd_merge(out: &Path, dirs: &[PathBuf]) -> Result<u8, Fail> {
         .iter()
         .map(|d| Ok((d.clone(), Manifest::read(&d.join("manifest.txt"))?)))
         .collect::<Result<_, std::io::Error>>()?;
+    // A shard still being run holds its folder's lock: merging it now would mix.
+    let _shard_locks = shard_dirs
+        .iter()
+        .map(|d| grouser::output::lock::acquire(d, "grouser merge (checking the shard)"))
+        .collect::<Result<Vec<_>, _>>()?;
     let first = &manifests[0].1;
     let n = first.shard.map(|s| s.1).ok_or_else(|| {
         Fail(
@@ -74,6 +87,16 @@ pub(super) fn cmd_merge(out: &Path, dirs: &[PathBuf]) -> Result<u8, Fail> {
         .and_then(|p| p.parent())
         .map(Path::to_path_buf)
         .unwrap_or_else(|| out.to_path_buf());
+    for (i, (d, m)) in manifests.iter().enumerate() {
+        if let Some((e, _)) = manifests[..i].iter().find(|(_, o)| o.shard == m.shard) {
+            let (k, n) = m.shard.expect("checked above");
+            return Err(Fail::runtime(format!(
+                "shard {k}/{n} appears twice, in {} and in {}: merge each shard once",
+                e.display(),
+                d.display()
+            )));
+        }
+    }
     let study = load(&first.study_file)?;
     if study.hash != first.study_hash {
         return Err(Fail(
@@ -132,22 +155,80 @@ pub(super) fn cmd_merge(out: &Path, dirs: &[PathBuf]) -> Result<u8, Fail> {
             ),
         ));
     }
+    // Every chunk file must be in the shard it belongs to, once, with a record of this
+    // study: a chunk copied from another shard or another study is refused.
+    let traj = !study.run.trajectory_times.is_empty();
+    for (d, m) in &manifests {
+        let (k, n) = m.shard.expect("checked above");
+        let plan = Plan::new(m.total_rows, m.chunk, Some((k, n)));
+        let chunks = d.join("chunks");
+        for c in checkpoint::chunk_indices(&chunks)? {
+            if !plan.chunks.contains(&c) {
+                return Err(Fail::runtime(format!(
+                    "{} holds chunk {c}, which belongs to another shard than {k}/{n} (a duplicated or copied chunk): remove {} from it",
+                    chunks.display(),
+                    checkpoint::chunk_path(&chunks, c).display()
+                )));
+            }
+            let want = Expected {
+                rows: plan.rows_of(c),
+                chunk_size: m.chunk,
+                study_hash: &study.hash,
+                traj,
+            };
+            if let Err(why) = checkpoint::check_record(&chunks, c, &want) {
+                return Err(Fail::runtime(format!(
+                    "chunk {c} ({}) of shard {k}/{n} cannot be merged: {why}; rerun that shard (it moves the chunk aside and recomputes it):\n  grouser run {} --out {} --shard {k}/{n} --chunk {}",
+                    checkpoint::chunk_path(&chunks, c).display(),
+                    first.study_file.display(),
+                    shard_root.display(),
+                    first.chunk
+                )));
+            }
+        }
+    }
+    let _lock = lock_folder(out)?;
     let model = study.model.build();
     let chunk_dirs: Vec<PathBuf> = manifests.iter().map(|(d, _)| d.join("chunks")).collect();
+    let plan = Plan::new(first.total_rows, first.chunk, None);
+    let out_manifest = out.join("manifest.txt");
+    let mut manifest = Manifest {
+        study_hash: study.hash.clone(),
+        study_file: first.study_file.clone(),
+        total_rows: first.total_rows,
+        chunk: first.chunk,
+        n_chunks: first.n_chunks,
+        shard: None,
+        outputs: Vec::new(),
+    };
+    if std::fs::symlink_metadata(&out_manifest).is_ok() {
+        match Manifest::read(&out_manifest) {
+            Ok(m) if m.study_hash == study.hash => manifest.outputs = m.outputs,
+            Ok(m) => {
+                return Err(Fail::runtime(format!(
+                    "{} holds the results of another study (study hash {}): merge into another --out, or run `grouser run --fresh` there first",
+                    out.display(),
+                    short(&m.study_hash)
+                )));
+            }
+            Err(e) => return Err(Fail::runtime(e)),
+        }
+    }
+    manifest.write(&out_manifest)?;
     finish_outputs(
         &study,
         model.as_ref(),
         out,
         &chunk_dirs,
-        first.n_chunks,
-        first.total_rows,
+        &plan,
+        &mut manifest,
     )?;
     append_run_log(
         out,
         &format!(
             "merge study={} hash={} shards={n} host={}",
             study.name,
-            &study.hash[..12],
+            short(&study.hash),
             hostname()
         ),
     )?;

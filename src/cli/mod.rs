@@ -2,9 +2,9 @@
 //! is not a terminal), the run log, and exit codes. All numerical work lives in the
 //! library; this module is glue.
 //!
-//! Exit codes: 0 success; 1 a run-time failure (I/O, a missing shard, a refused resume);
-//! 2 bad input (a study file, a data file or the command line); 3 the run completed but
-//! some samples failed (recorded as rows with a status and a reason).
+//! Exit codes (the contract in `exit`, documented in the README): 0 success; 1 a run-time
+//! failure; 2 bad input; 3 finished, but some samples failed or nothing could be analysed;
+//! 130 / 143 interrupted by SIGINT / SIGTERM.
 //!
 //! This file holds the clap definition and the dispatcher; each command lives in its own
 //! file, the pieces they share in `common.rs`.
@@ -17,7 +17,26 @@ mod merge;
 mod reproduce;
 mod run;
 mod sample;
+mod signals;
 mod validate;
+
+/// The exit-code contract, the same for every command (README, "Exit codes").
+pub(crate) mod exit {
+    /// Success.
+    pub const OK: u8 = 0;
+    /// A run-time failure: an I/O error, an output folder in use by another run,
+    /// checkpoints that cannot be resumed or merged, a missing shard.
+    pub const RUNTIME: u8 = 1;
+    /// Bad input: a study file, a data file or a command-line argument that is missing,
+    /// unreadable or invalid; nothing is written. (clap's usage errors are 2 too.)
+    pub const INPUT: u8 = 2;
+    /// Finished, but some samples failed (rows with a status and a reason), or `analyze`
+    /// found no row it could analyse.
+    pub const FAILED_SAMPLES: u8 = 3;
+    /// Interrupted by SIGINT (128 + 2) or SIGTERM (128 + 15).
+    pub const SIGINT: u8 = 130;
+    pub const SIGTERM: u8 = 143;
+}
 
 use clap::{Parser, Subcommand};
 use common::Fail;
@@ -47,13 +66,15 @@ enum Command {
         /// Run shard K of N (0-based), into OUT/shards/shard-K-of-N.
         #[arg(long, value_parser = parse_shard)]
         shard: Option<(u64, u64)>,
-        /// Worker threads (default: SLURM_CPUS_PER_TASK, SLURM_CPUS_ON_NODE, or all cores).
-        #[arg(long)]
-        threads: Option<usize>,
-        /// Rows per chunk (checkpoint unit); results do not depend on it.
-        #[arg(long)]
+        /// Worker threads, 1 to 1024 (default: SLURM_CPUS_PER_TASK, SLURM_CPUS_ON_NODE, or
+        /// all cores).
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=grouser::runner::MAX_THREADS as u64))]
+        threads: Option<u64>,
+        /// Rows per chunk (checkpoint unit, at least 1); results do not depend on it.
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
         chunk: Option<u64>,
-        /// Discard checkpoints of an earlier run of a different study in OUT and start over.
+        /// Discard the checkpoints and outputs an earlier run left in OUT (only the files
+        /// its manifest.txt names) and start over.
         #[arg(long)]
         fresh: bool,
     },
@@ -128,6 +149,7 @@ fn parse_shard(s: &str) -> Result<(u64, u64), String> {
 
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
+    signals::install();
     let r = match cli.command {
         Command::Run {
             study,
@@ -136,7 +158,14 @@ pub fn main() -> ExitCode {
             threads,
             chunk,
             fresh,
-        } => run::cmd_run(&study, out, shard, threads, chunk, fresh),
+        } => run::cmd_run(
+            &study,
+            out,
+            shard,
+            threads.map(|t| t as usize),
+            chunk,
+            fresh,
+        ),
         Command::Validate { studies } => validate::cmd_validate(&studies),
         Command::Merge { out, dirs } => merge::cmd_merge(&out, &dirs),
         Command::Local { study, out } => local::cmd_local(&study, out),

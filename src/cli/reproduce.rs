@@ -6,15 +6,15 @@ use std::path::PathBuf;
 
 pub(super) fn cmd_reproduce(write: Option<PathBuf>) -> Result<u8, Fail> {
     use grouser::analysis::reproduction;
-    let r = reproduction::try_reproduce(&reproduction::DEFAULT_CALIBRATION)
-        .map_err(|e| Fail(1, format!("error: {e}")))?;
+    let r =
+        reproduction::try_reproduce(&reproduction::DEFAULT_CALIBRATION).map_err(Fail::runtime)?;
     print!("{}", reproduction::render_terminal(&r));
     if let Some(path) = write {
         let text = reproduction::render_markdown(&r);
-        if let Some(dir) = path.parent() {
-            std::fs::create_dir_all(dir)?;
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            grouser::output::files::create_dir_all(dir)?;
         }
-        std::fs::write(&path, text)?;
+        grouser::output::files::write_bytes_atomic(&path, text.as_bytes())?;
         eprintln!("wrote {}", path.display());
     }
     Ok(0)

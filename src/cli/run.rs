@@ -1,14 +1,34 @@
 //! `grouser run`: evaluate a study's design in parallel with checkpoints and resume, then
 //! assemble the final files and run the analyses (`finish_outputs`, shared with `merge`).
+//!
+//! Before any chunk is evaluated the output folder is locked, its manifest decides
+//! whether the checkpoints there may be resumed (`prepare_folder`), and every chunk file
+//! already there is verified (`ParquetChunkStore::open`): a damaged one is named, moved
+//! aside and recomputed.
 
-use super::common::{Fail, append_run_log, bar, hostname, load};
+use super::common::{
+    Fail, append_run_log, bar, check_memory, check_out, hostname, load, lock_folder,
+};
+use super::exit;
+use super::signals::{self, RunProgress};
 use grouser::analysis::local::local_analysis;
 use grouser::model::Model;
-use grouser::output::{self, Manifest, ParquetChunkStore};
+use grouser::output::{self, Manifest, ParquetChunkStore, checkpoint, files};
 use grouser::runner::{self, Plan};
 use grouser::study::Study;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+
+/// The most chunks one run may have (each is a file, plus its commit record).
+pub(super) const MAX_CHUNKS: u64 = 1_000_000;
+
+/// Stack size of the worker threads: room for the deepest derived expression a study may
+/// hold (`study::expr::MAX_EXPR_LEN`) with a wide margin.
+const WORKER_STACK: usize = 16 << 20;
+
+fn short(h: &str) -> &str {
+    h.get(..12).unwrap_or(h)
+}
 
 pub(super) fn cmd_run(
     path: &Path,
@@ -20,74 +40,85 @@ pub(super) fn cmd_run(
 ) -> Result<u8, Fail> {
     let study = load(path)?;
     let model = study.model.build();
-    let root = out.unwrap_or_else(|| study.output.clone());
+    let root = out.clone().unwrap_or_else(|| study.output.clone());
+    check_out(&root, "the output folder")?;
     let design = study
         .design
         .build(study.inputs.len(), study.seed)
         .map_err(|e| {
-            Fail(
-                2,
-                format!("error: {}: the design cannot be built: {e}", path.display()),
-            )
+            Fail::input(format!(
+                "{}: the design cannot be built: {e}",
+                path.display()
+            ))
         })?;
     let dir = match shard {
         Some((k, n)) => root.join("shards").join(format!("shard-{k}-of-{n}")),
         None => root.clone(),
     };
+    let _lock = lock_folder(&dir)?;
     let chunk_dir = dir.join("chunks");
     let manifest_path = dir.join("manifest.txt");
     let mut chunk_size = chunk.unwrap_or(study.run.chunk);
-    let abs_study = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
-    if manifest_path.exists() {
-        let m = Manifest::read(&manifest_path)?;
-        if m.study_hash != study.hash || m.shard != shard || m.total_rows != design.len() {
-            if !fresh {
-                return Err(Fail(
-                    1,
-                    format!(
-                        "error: {} holds checkpoints of a different study or shard (hash {} vs {}): rerun with --fresh to discard them, or choose another --out",
-                        dir.display(),
-                        &m.study_hash[..12],
-                        &study.hash[..12]
-                    ),
-                ));
-            }
-            std::fs::remove_dir_all(&chunk_dir).ok();
-            std::fs::remove_file(&manifest_path).ok();
-        } else {
-            if chunk.is_some() && m.chunk != chunk_size {
-                eprintln!(
-                    "note: resuming with the checkpoint's chunk size {} (not {chunk_size})",
-                    m.chunk
-                );
-            }
-            chunk_size = m.chunk;
-        }
-    } else if fresh {
-        std::fs::remove_dir_all(&chunk_dir).ok();
+    let outputs = prepare_folder(
+        &dir,
+        &study,
+        shard,
+        design.len(),
+        fresh,
+        chunk,
+        &mut chunk_size,
+    )?;
+    if design.len().div_ceil(chunk_size) > MAX_CHUNKS {
+        return Err(Fail::input(format!(
+            "{} rows in chunks of {chunk_size} make more than {MAX_CHUNKS} checkpoint files: use a larger --chunk (or `chunk` under [run]), e.g. --chunk {}",
+            design.len(),
+            design.len().div_ceil(MAX_CHUNKS)
+        )));
     }
     let plan = Plan::new(design.len(), chunk_size, shard);
-    std::fs::create_dir_all(&chunk_dir)?;
-    Manifest {
+    files::create_dir_all(&chunk_dir)?;
+    let abs_study = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
+    let mut manifest = Manifest {
         study_hash: study.hash.clone(),
         study_file: abs_study,
         total_rows: design.len(),
         chunk: chunk_size,
         n_chunks: plan.n_chunks,
         shard,
+        outputs,
+    };
+    manifest.write(&manifest_path)?;
+
+    let mut resume = format!("grouser run {}", path.display());
+    if out.is_some() {
+        resume.push_str(&format!(" --out {}", root.display()));
     }
-    .write(&manifest_path)?;
+    if let Some((k, n)) = shard {
+        resume.push_str(&format!(" --shard {k}/{n}"));
+    }
+    signals::set_progress(Some(RunProgress {
+        chunk_dir: chunk_dir.clone(),
+        chunks: plan.chunks.clone(),
+        resume,
+    }));
 
     let n_threads = runner::thread_count(threads);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(n_threads)
+        .stack_size(WORKER_STACK)
         .build()
-        .map_err(|e| Fail(1, format!("error: cannot start {n_threads} threads: {e}")))?;
-    let store = ParquetChunkStore {
-        dir: chunk_dir.clone(),
-        study: &study,
-        model: model.as_ref(),
-    };
+        .map_err(|e| Fail::runtime(format!("cannot start {n_threads} threads: {e}")))?;
+    let (store, damaged) =
+        ParquetChunkStore::open(chunk_dir.clone(), &study, model.as_ref(), plan.clone())?;
+    for d in &damaged {
+        eprintln!(
+            "warning: chunk {} ({}) is damaged: {}; moved it to {} and recomputing it",
+            d.chunk,
+            d.path.display(),
+            d.reason,
+            d.moved_to.display()
+        );
+    }
     let obs = bar();
     let started = Instant::now();
     let summary =
@@ -103,18 +134,21 @@ pub(super) fn cmd_run(
             model.as_ref(),
             &root,
             std::slice::from_ref(&chunk_dir),
-            plan.n_chunks,
-            design.len(),
+            &plan,
+            &mut manifest,
         )?;
     } else {
-        std::fs::write(
-            dir.join("shard.done"),
+        let done = dir.join("shard.done");
+        files::write_bytes_atomic(
+            &done,
             format!(
                 "study_hash = {}\nchunks = {}..{}\n",
                 study.hash, plan.chunks.start, plan.chunks.end
-            ),
+            )
+            .as_bytes(),
         )?;
     }
+    signals::set_progress(None);
     let wall = started.elapsed().as_secs_f64();
     let rate = if summary.wall.as_secs_f64() > 0.0 {
         summary.evaluated as f64 / summary.wall.as_secs_f64()
@@ -124,15 +158,16 @@ pub(super) fn cmd_run(
     append_run_log(
         &dir,
         &format!(
-            "study={} hash={} shard={} host={} threads={n_threads} chunk={chunk_size} evaluated={} resumed={} failed={failed_total} wall_s={wall:.3} rate_per_s={rate:.0} version={}",
+            "study={} hash={} shard={} host={} threads={n_threads} chunk={chunk_size} evaluated={} resumed={} failed={failed_total} damaged={} wall_s={wall:.3} rate_per_s={rate:.0} version={}",
             study.name,
-            &study.hash[..12],
+            short(&study.hash),
             shard
                 .map(|(k, n)| format!("{k}/{n}"))
                 .unwrap_or_else(|| "none".into()),
             hostname(),
             summary.evaluated,
             summary.resumed,
+            damaged.len(),
             output::VERSION
         ),
     )?;
@@ -143,7 +178,113 @@ pub(super) fn cmd_run(
         summary.resumed,
         dir.display()
     );
-    Ok(if failed_total > 0 { 3 } else { 0 })
+    Ok(if failed_total > 0 {
+        exit::FAILED_SAMPLES
+    } else {
+        exit::OK
+    })
+}
+
+/// Decide what the checkpoints already in `dir` mean for this run (the folder is
+/// locked): resume them (with the chunk size they were written with), refuse, or, with
+/// `--fresh`, discard exactly the files an earlier manifest names. Returns the outputs
+/// the folder's manifest keeps listing.
+fn prepare_folder(
+    dir: &Path,
+    study: &Study,
+    shard: Option<(u64, u64)>,
+    rows: u64,
+    fresh: bool,
+    chunk: Option<u64>,
+    chunk_size: &mut u64,
+) -> Result<Vec<String>, Fail> {
+    let manifest_path = dir.join("manifest.txt");
+    let chunk_dir = dir.join("chunks");
+    if std::fs::symlink_metadata(&manifest_path).is_ok() {
+        let m = Manifest::read(&manifest_path).map_err(|e| {
+            Fail::runtime(format!(
+                "{e}\n  the manifest is damaged: delete {} (the next run rebuilds it from the chunks' commit records), or choose another --out",
+                manifest_path.display()
+            ))
+        })?;
+        let same = m.study_hash == study.hash && m.shard == shard && m.total_rows == rows;
+        if fresh {
+            let n = m.discard(dir)?;
+            eprintln!(
+                "note: --fresh: removed {n} files of the earlier run (study hash {}) from {}",
+                short(&m.study_hash),
+                dir.display()
+            );
+            return Ok(Vec::new());
+        }
+        if !same {
+            let shard_text = |s: Option<(u64, u64)>| {
+                s.map(|(k, n)| format!("shard {k}/{n}"))
+                    .unwrap_or_else(|| "no shard".into())
+            };
+            return Err(Fail::runtime(format!(
+                "{} holds checkpoints of another study or shard (study hash {}, {}, {} rows; this run: {}, {}, {rows} rows): rerun with --fresh to discard them (only the files its manifest.txt names), or choose another --out",
+                dir.display(),
+                short(&m.study_hash),
+                shard_text(m.shard),
+                m.total_rows,
+                short(&study.hash),
+                shard_text(shard)
+            )));
+        }
+        if chunk.is_some() && m.chunk != *chunk_size {
+            eprintln!(
+                "note: resuming with the checkpoint's chunk size {} (not {chunk_size})",
+                m.chunk
+            );
+        }
+        *chunk_size = m.chunk;
+        return Ok(m.outputs);
+    }
+    // No manifest: the commit records of the chunks tell whose they are.
+    let present = checkpoint::chunk_indices(&chunk_dir)?;
+    if present.is_empty() {
+        return Ok(Vec::new());
+    }
+    if fresh {
+        return Err(Fail::runtime(format!(
+            "--fresh: {} has no manifest.txt, so grouser cannot tell which files in {} it wrote and deletes none: move {} away, or choose another --out",
+            dir.display(),
+            chunk_dir.display(),
+            chunk_dir.display()
+        )));
+    }
+    let records = checkpoint::records(&chunk_dir)?;
+    if let Some(r) = records.iter().find(|r| r.study_hash != study.hash) {
+        return Err(Fail::runtime(format!(
+            "{} holds checkpoints of another study (study hash {}) and {} has no manifest.txt: grouser neither mixes nor deletes them: move {} away, or choose another --out",
+            chunk_dir.display(),
+            short(&r.study_hash),
+            dir.display(),
+            chunk_dir.display()
+        )));
+    }
+    let sizes: std::collections::BTreeSet<u64> = records.iter().map(|r| r.chunk_size).collect();
+    if let (1, Some(&c)) = (sizes.len(), sizes.first()) {
+        if c != *chunk_size {
+            eprintln!(
+                "note: {} has no manifest.txt: resuming its checkpoints of this study with their chunk size {c} (not {chunk_size})",
+                dir.display()
+            );
+        }
+        *chunk_size = c;
+    }
+    Ok(Vec::new())
+}
+
+/// Record `name` as an output of the folder's manifest (before it is written, so that a
+/// later `--fresh` removes it even if this run is killed while writing it).
+fn record_output(manifest: &mut Manifest, root: &Path, name: &str) -> Result<(), Fail> {
+    if !manifest.outputs.iter().any(|n| n == name) {
+        manifest.outputs.push(name.to_string());
+        manifest.write(&root.join("manifest.txt"))?;
+    }
+    Ok(())
 }
 
 /// Assemble the final files of a complete run (or a merge) and run the analyses.
@@ -152,32 +293,34 @@ pub(super) fn finish_outputs(
     model: &dyn Model,
     root: &Path,
     chunk_dirs: &[PathBuf],
-    n_chunks: u64,
-    rows: u64,
+    plan: &Plan,
+    manifest: &mut Manifest,
 ) -> Result<(), Fail> {
-    std::fs::create_dir_all(root)?;
+    files::create_dir_all(root)?;
+    let rows = plan.total_rows;
     let md = output::study_metadata(study, model, rows);
-    if n_chunks > 0 {
+    if plan.n_chunks > 0 {
+        record_output(manifest, root, "samples.parquet")?;
         let written = output::assemble(
             chunk_dirs,
-            n_chunks,
+            plan,
+            &study.hash,
             &root.join("samples.parquet"),
-            md.clone(),
+            output::study_metadata_with_text(study, model, rows),
             false,
         )?;
         if written != rows {
-            std::fs::remove_file(root.join("samples.parquet")).ok();
-            return Err(Fail(
-                1,
-                format!(
-                    "error: the checkpoints hold {written} rows, the design has {rows}: the chunk files are inconsistent; rerun with --fresh"
-                ),
-            ));
+            files::remove_plain_file(&root.join("samples.parquet"))?;
+            return Err(Fail::runtime(format!(
+                "the checkpoints hold {written} rows, the design has {rows}: rerun the same command (the chunks are verified again)"
+            )));
         }
         if !study.run.trajectory_times.is_empty() {
+            record_output(manifest, root, "trajectories.parquet")?;
             output::assemble(
                 chunk_dirs,
-                n_chunks,
+                plan,
+                &study.hash,
                 &root.join("trajectories.parquet"),
                 md.clone(),
                 true,
@@ -187,8 +330,15 @@ pub(super) fn finish_outputs(
     let local = match &study.analyses.local {
         Some(opts) => {
             let r = local_analysis(model, &study.base.values, &study.base.uncertainty, opts)
-                .map_err(|e| Fail(1, format!("error: the base point cannot be evaluated: {e}")))?;
-            output::tables::write_local(&root.join("local.parquet"), model, &r, md.clone())?;
+                .map_err(|e| Fail::input(format!("the base point cannot be evaluated: {e}")))?;
+            record_output(manifest, root, "local.parquet")?;
+            // Without a samples file, local.parquet carries the study text.
+            let md = if plan.n_chunks == 0 {
+                output::study_metadata_with_text(study, model, rows)
+            } else {
+                md.clone()
+            };
+            output::tables::write_local(&root.join("local.parquet"), model, &r, md)?;
             Some(r)
         }
         None => None,
@@ -198,7 +348,10 @@ pub(super) fn finish_outputs(
         || study.analyses.regression
         || study.analyses.dgsm
         || study.analyses.pce.is_some();
-    if wants_global && n_chunks > 0 {
+    if wants_global && plan.n_chunks > 0 {
+        // The analyses hold every row's inputs and outputs in memory.
+        let cols = (study.registry.len() + study.outputs.len() + 4) as u64;
+        check_memory(rows, cols, "the global analyses").map_err(Fail::runtime)?;
         let ev = output::global::read_evaluated(&root.join("samples.parquet"), study, model)?;
         let names: Vec<String> = study
             .outputs
@@ -210,7 +363,15 @@ pub(super) fn finish_outputs(
         for w in &res.warnings {
             eprintln!("warning: {w}");
         }
+        for name in output::global::GLOBAL_FILES {
+            record_output(manifest, root, name)?;
+        }
         let files = output::global::write_global(root, &res, &md)?;
+        // Keep listing only the tables this run wrote.
+        manifest
+            .outputs
+            .retain(|n| !output::global::GLOBAL_FILES.contains(&n.as_str()) || files.contains(n));
+        manifest.write(&root.join("manifest.txt"))?;
         if let Some(&k) = study.outputs.first() {
             eprint!(
                 "{}",

@@ -1,7 +1,8 @@
 //! `grouser sample`: write a study's design as Parquet, for an external model to evaluate.
 
-use super::common::{Fail, load};
+use super::common::{Fail, check_out, load, lock_folder};
 use grouser::output;
+use grouser::output::files;
 use grouser::runner;
 use std::path::{Path, PathBuf};
 
@@ -11,11 +12,19 @@ pub(super) fn cmd_sample(path: &Path, out: Option<PathBuf>) -> Result<u8, Fail> 
     let design = study
         .design
         .build(study.inputs.len(), study.seed)
-        .map_err(|e| Fail(2, format!("error: {}: {e}", path.display())))?;
+        .map_err(|e| Fail::input(format!("{}: {e}", path.display())))?;
     let file = out.unwrap_or_else(|| study.output.join("design.parquet"));
-    if let Some(dir) = file.parent() {
-        std::fs::create_dir_all(dir)?;
-    }
+    check_out(&file, "--out")?;
+    let dir = match file.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => std::path::PathBuf::from("."),
+    };
+    files::create_dir_all(&dir)?;
+    let _lock = lock_folder(&dir)?;
+    // The whole design is held in memory (one row per sample): check it fits first.
+    let cols = study.registry.len() as u64 + 4;
+    super::common::check_memory(design.len(), cols, "the design of `grouser sample`")
+        .map_err(Fail::input)?;
     let ch = runner::sample_chunk(&study, design.as_ref(), 0, 0..design.len());
     output::write_design(&file, &study, model.as_ref(), &ch)?;
     eprintln!(

@@ -81,6 +81,19 @@ fn tidy_frame(rows: &[Tidy]) -> io::Result<DataFrame> {
     DataFrame::new(rows.len(), cols).map_err(pl)
 }
 
+/// Every file `write_global` may write.
+pub const GLOBAL_FILES: [&str; 9] = [
+    "sobol.parquet",
+    "morris.parquet",
+    "regression.parquet",
+    "dgsm.parquet",
+    "pce.parquet",
+    "active.parquet",
+    "convergence.parquet",
+    "rankings.parquet",
+    "agreement.parquet",
+];
+
 /// Write every non-empty table of `res` into `dir`. Returns the file names written.
 pub fn write_global(
     dir: &Path,
@@ -282,44 +295,91 @@ pub fn render_rankings(res: &GlobalResults, output: &str) -> String {
 /// Outputs of an external model: a Parquet file with a `sample` column (integer, each
 /// design row exactly once) and one numeric column per output (null or NaN = failed).
 /// Returns the output names and the columns ordered by sample.
+///
+/// Every column is checked before anything is read: `sample` must be an integer column;
+/// each other column must be a float or an integer column of at most 32 bits or 64 bits
+/// (converted to f64; integers beyond 2^53 are refused as not exactly representable).
+/// Any other column (strings, decimals, timestamps, 8- and 16-bit integers, ...) is an
+/// error naming the file and the column. Finite values so large that the estimators'
+/// sums of squares would overflow are refused too.
 pub fn read_external_outputs(path: &Path, rows: usize) -> io::Result<(Vec<String>, Vec<Vec<f64>>)> {
-    let df = read(path)?;
+    use polars::prelude::ArrowDataType as A;
     let bad = |m: String| {
         io::Error::new(
             io::ErrorKind::InvalidData,
             format!("{}: {m}", path.display()),
         )
     };
-    let sample = df
-        .column("sample")
-        .map_err(|_| bad("no `sample` column: add the design's sample index to every row".into()))?
-        .cast(&DataType::UInt64)
-        .map_err(pl)?;
-    let sample = sample.u64().map_err(pl)?;
+    let f = std::fs::File::open(path).map_err(|e| super::files::io_kind_at("open", path, e))?;
+    let mut reader = ParquetReader::new(f);
+    let schema = reader
+        .schema()
+        .map_err(|e| super::files::io_at("read the Parquet schema of", path, e))?;
+    let mut sample_seen = false;
+    for (name, field) in schema.iter() {
+        let dt = field.dtype();
+        if name.as_str() == "sample" {
+            sample_seen = true;
+            if !matches!(dt, A::Int32 | A::Int64 | A::UInt32 | A::UInt64) {
+                return Err(bad(format!(
+                    "column `sample` is {dt:?}: it must be an integer column (32 or 64 bits) of design row numbers"
+                )));
+            }
+            continue;
+        }
+        if !matches!(
+            dt,
+            A::Float32 | A::Float64 | A::Int32 | A::Int64 | A::UInt32 | A::UInt64
+        ) {
+            return Err(bad(format!(
+                "column `{name}` is {dt:?}: outputs must be float or integer (32/64-bit) columns; convert it to float64, or drop it if it is not an output"
+            )));
+        }
+    }
+    if !sample_seen {
+        return Err(bad(
+            "no `sample` column: add the design's sample index to every row".into(),
+        ));
+    }
+    let df = reader
+        .finish()
+        .map_err(|e| super::files::io_at("read the Parquet file", path, e))?;
+    let sample = df.column("sample").map_err(pl)?;
     if df.height() != rows {
         return Err(bad(format!(
             "{} rows, but the design has {rows}: give one row per design sample",
             df.height()
         )));
     }
+    let sample = sample.cast(&DataType::Int64).map_err(pl)?;
+    let sample = sample.i64().map_err(pl)?;
     let mut order = vec![usize::MAX; rows];
     for (pos, s) in sample.iter().enumerate() {
-        let s = s.ok_or_else(|| bad(format!("row {pos} has no sample index")))? as usize;
-        if s >= rows || order[s] != usize::MAX {
+        let s = s.ok_or_else(|| bad(format!("row {pos} has no sample index")))?;
+        if s < 0 || s as u64 >= rows as u64 || order[s as usize] != usize::MAX {
             return Err(bad(format!(
                 "sample {s} is out of range or repeated: each of 0..{rows} must appear once"
             )));
         }
-        order[s] = pos;
+        order[s as usize] = pos;
     }
+    // sqrt(MAX / (4 n)): sums of n products of two centred values stay finite.
+    let limit = (f64::MAX / (4.0 * rows.max(1) as f64)).sqrt();
     let mut names = Vec::new();
     let mut cols = Vec::new();
     for c in df.columns() {
-        if c.name().as_str() == "sample" {
+        let name = c.name().to_string();
+        if name == "sample" {
             continue;
         }
-        if !c.dtype().is_primitive_numeric() {
-            continue;
+        if matches!(c.dtype(), DataType::Int64 | DataType::UInt64) {
+            let wide = c.cast(&DataType::Float64).map_err(pl)?;
+            let back = wide.cast(c.dtype()).map_err(pl)?;
+            if !back.equals_missing(c) {
+                return Err(bad(format!(
+                    "column `{name}` holds integers beyond 2^53, which f64 cannot represent exactly: convert it to float64 yourself"
+                )));
+            }
         }
         let f = c.cast(&DataType::Float64).map_err(pl)?;
         let v: Vec<f64> = f
@@ -328,7 +388,12 @@ pub fn read_external_outputs(path: &Path, rows: usize) -> io::Result<(Vec<String
             .iter()
             .map(|x| x.unwrap_or(f64::NAN))
             .collect();
-        names.push(c.name().to_string());
+        if let Some(x) = v.iter().find(|x| x.is_finite() && x.abs() > limit) {
+            return Err(bad(format!(
+                "column `{name}` holds {x:e}: values beyond ±{limit:.1e} overflow the variance of {rows} rows (every index would be inf or 0): rescale the column"
+            )));
+        }
+        names.push(name);
         cols.push(order.iter().map(|&p| v[p]).collect());
     }
     if names.is_empty() {

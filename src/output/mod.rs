@@ -9,16 +9,21 @@
 //! goes into a Parquet file: that is the run log's job, so the bytes depend only on the
 //! study.
 
+pub mod checkpoint;
+pub mod files;
 pub mod global;
+pub mod lock;
 pub mod tables;
 
 use crate::model::Model;
-use crate::runner::{ChunkResult, ChunkStore};
+use crate::runner::{ChunkResult, ChunkStore, Plan};
 use crate::study::Study;
+use checkpoint::{ChunkRecord, Expected, chunk_path, record_path, traj_path};
+use files::{TempFile, io_at, io_kind_at};
 use polars::prelude::*;
 use std::collections::BTreeSet;
 use std::fs::{self, File};
-use std::io::{self, Write};
+use std::io;
 use std::path::{Path, PathBuf};
 
 /// Rows per row group of the assembled files (a constant, so the bytes do not depend on
@@ -32,8 +37,21 @@ fn pl(e: PolarsError) -> io::Error {
     io::Error::other(e.to_string())
 }
 
-/// Key-value metadata for a study's files.
+/// Key-value metadata for a study's files. The study text goes into one file per run
+/// (`with_text`: samples.parquet, or local.parquet / design.parquet where there is no
+/// samples file); every file carries the study hash.
 pub fn study_metadata(study: &Study, model: &dyn Model, rows: u64) -> Vec<(String, String)> {
+    let mut md = study_metadata_with_text(study, model, rows);
+    md.retain(|(k, _)| k != "grouser.study_text");
+    md
+}
+
+/// `study_metadata` plus the study text (`grouser.study_text`).
+pub fn study_metadata_with_text(
+    study: &Study,
+    model: &dyn Model,
+    rows: u64,
+) -> Vec<(String, String)> {
     let units: Vec<String> = study
         .registry
         .specs
@@ -88,51 +106,52 @@ pub fn write_atomic(
     write_atomic_with(path, df, metadata, ParquetCompression::Zstd(None))
 }
 
-/// A checkpoint chunk: atomic like `write_atomic`, but uncompressed (it is read once, by
-/// the assembly, and deleted with the run folder; compressing it twice costs more than
-/// the disk it saves).
-fn write_checkpoint(path: &Path, df: &mut DataFrame) -> io::Result<()> {
-    write_atomic_with(path, df, None, ParquetCompression::Uncompressed)
-}
-
 fn write_atomic_with(
     path: &Path,
     df: &mut DataFrame,
     metadata: Option<Vec<(String, String)>>,
     compression: ParquetCompression,
 ) -> io::Result<()> {
-    let tmp = path.with_extension("parquet.tmp");
-    {
-        let file = File::create(&tmp)?;
-        let mut w = ParquetWriter::new(&file)
-            .with_compression(compression)
-            .with_key_value_metadata(metadata.map(KeyValueMetadata::from_static))
-            .with_row_group_size(Some(ROW_GROUP));
-        w = w.set_parallel(false);
-        w.finish(df).map_err(pl)?;
-        file.sync_all()?;
+    let mut tmp = write_parquet_temp(path, df, metadata, compression)?;
+    tmp.finish()?;
+    tmp.persist()
+}
+
+/// Write `df` as Parquet into a temporary file for `path` (not yet fsynced or renamed).
+fn write_parquet_temp(
+    path: &Path,
+    df: &mut DataFrame,
+    metadata: Option<Vec<(String, String)>>,
+    compression: ParquetCompression,
+) -> io::Result<TempFile> {
+    let mut tmp = TempFile::create(path)?;
+    let r = ParquetWriter::new(&mut tmp)
+        .with_compression(compression)
+        .with_key_value_metadata(metadata.map(KeyValueMetadata::from_static))
+        .with_row_group_size(Some(ROW_GROUP))
+        .set_parallel(false)
+        .finish(df);
+    match r {
+        Ok(_) => Ok(tmp),
+        Err(e) => Err(tmp.write_error(e)),
     }
-    fs::rename(&tmp, path)?;
-    if let Some(dir) = path.parent() {
-        if let Ok(d) = File::open(dir) {
-            let _ = d.sync_all();
-        }
-    }
-    Ok(())
 }
 
 /// Read a Parquet file into a frame.
 pub fn read(path: &Path) -> io::Result<DataFrame> {
-    let f = File::open(path)
-        .map_err(|e| io::Error::new(e.kind(), format!("{}: {e}", path.display())))?;
-    ParquetReader::new(f).finish().map_err(pl)
+    let f = File::open(path).map_err(|e| io_kind_at("open", path, e))?;
+    ParquetReader::new(f)
+        .finish()
+        .map_err(|e| io_at("read the Parquet file", path, e))
 }
 
 /// A Parquet file's key-value metadata.
 pub fn read_metadata(path: &Path) -> io::Result<Vec<(String, String)>> {
-    let f = File::open(path)?;
+    let f = File::open(path).map_err(|e| io_kind_at("open", path, e))?;
     let mut r = ParquetReader::new(f);
-    let md = r.get_metadata().map_err(pl)?;
+    let md = r
+        .get_metadata()
+        .map_err(|e| io_at("read the Parquet metadata of", path, e))?;
     Ok(md
         .key_value_metadata()
         .as_ref()
@@ -217,82 +236,173 @@ pub fn trajectory_frame(
     DataFrame::new(n, cols).map_err(pl)
 }
 
-fn chunk_path(dir: &Path, c: u64) -> PathBuf {
-    dir.join(format!("chunk-{c:08}.parquet"))
+/// A chunk that failed verification on resume, and where it was moved.
+#[derive(Debug, Clone)]
+pub struct Damaged {
+    pub chunk: u64,
+    pub path: PathBuf,
+    pub reason: String,
+    pub moved_to: PathBuf,
 }
 
-fn traj_path(dir: &Path, c: u64) -> PathBuf {
-    dir.join(format!("traj-{c:08}.parquet"))
-}
-
-/// Checkpoints as Parquet chunk files in `DIR/chunks/`. A chunk counts as committed once
-/// its `chunk-N.parquet` exists: that file is renamed into place last.
+/// Checkpoints as Parquet chunk files in `DIR/chunks/`, each with its commit record
+/// (`checkpoint`). A chunk counts as committed once its `chunk-N.parquet` exists and
+/// verifies: that file is renamed into place last.
 pub struct ParquetChunkStore<'a> {
     pub dir: PathBuf,
     pub study: &'a Study,
     pub model: &'a dyn Model,
+    pub plan: Plan,
+    committed: BTreeSet<u64>,
+}
+
+impl<'a> ParquetChunkStore<'a> {
+    /// Open the store of `plan` in `dir`: verify every chunk file of the plan already
+    /// there; the damaged ones are moved aside (into `dir/damaged/`) and reported, so that
+    /// the run recomputes them.
+    pub fn open(
+        dir: PathBuf,
+        study: &'a Study,
+        model: &'a dyn Model,
+        plan: Plan,
+    ) -> io::Result<(Self, Vec<Damaged>)> {
+        let mut committed = BTreeSet::new();
+        let mut damaged = Vec::new();
+        let present = checkpoint::chunk_indices(&dir)?;
+        for c in plan.chunks.clone().filter(|c| present.contains(c)) {
+            let want = Expected {
+                rows: plan.rows_of(c),
+                chunk_size: plan.chunk,
+                study_hash: &study.hash,
+                traj: !study.run.trajectory_times.is_empty(),
+            };
+            match checkpoint::verify(&dir, c, &want) {
+                Ok(_) => {
+                    committed.insert(c);
+                }
+                Err(reason) => {
+                    let moved_to = checkpoint::move_aside(&dir, c)?;
+                    damaged.push(Damaged {
+                        chunk: c,
+                        path: chunk_path(&dir, c),
+                        reason,
+                        moved_to,
+                    });
+                }
+            }
+        }
+        Ok((
+            ParquetChunkStore {
+                dir,
+                study,
+                model,
+                plan,
+                committed,
+            },
+            damaged,
+        ))
+    }
 }
 
 impl ChunkStore for ParquetChunkStore<'_> {
     fn committed(&self) -> io::Result<BTreeSet<u64>> {
-        committed_chunks(&self.dir)
+        Ok(self.committed.clone())
     }
 
     fn commit(&self, ch: &ChunkResult) -> io::Result<()> {
-        fs::create_dir_all(&self.dir)?;
+        let name = |p: &Path| {
+            p.file_name()
+                .map(|n| n.to_string_lossy().to_string())
+                .unwrap_or_default()
+        };
+        let mut files = Vec::new();
         if !self.study.run.trajectory_times.is_empty() {
             let mut t = trajectory_frame(self.study, self.model, ch)?;
-            write_checkpoint(&traj_path(&self.dir, ch.index), &mut t)?;
+            let p = traj_path(&self.dir, ch.index);
+            let mut tmp = write_parquet_temp(&p, &mut t, None, ParquetCompression::Uncompressed)?;
+            files.push((name(&p), tmp.finish()?));
+            tmp.persist()?;
         }
         let mut df = chunk_frame(self.study, self.model, ch)?;
-        write_checkpoint(&chunk_path(&self.dir, ch.index), &mut df)
+        let p = chunk_path(&self.dir, ch.index);
+        let mut tmp = write_parquet_temp(&p, &mut df, None, ParquetCompression::Uncompressed)?;
+        files.insert(0, (name(&p), tmp.finish()?));
+        let record = ChunkRecord {
+            chunk: ch.index,
+            rows: ch.rows.clone(),
+            chunk_size: self.plan.chunk,
+            study_hash: self.study.hash.clone(),
+            files,
+        };
+        files::write_bytes_atomic(
+            &record_path(&self.dir, ch.index),
+            record.to_text().as_bytes(),
+        )?;
+        tmp.persist()
     }
 }
 
-/// Indices of the committed chunks in a chunk folder.
+/// Indices of the chunk files in a chunk folder (verified or not).
 pub fn committed_chunks(dir: &Path) -> io::Result<BTreeSet<u64>> {
-    let mut set = BTreeSet::new();
-    let Ok(entries) = fs::read_dir(dir) else {
-        return Ok(set);
-    };
-    for e in entries {
-        let name = e?.file_name().to_string_lossy().to_string();
-        if let Some(num) = name
-            .strip_prefix("chunk-")
-            .and_then(|r| r.strip_suffix(".parquet"))
-        {
-            if let Ok(c) = num.parse() {
-                set.insert(c);
-            }
-        }
-    }
-    Ok(set)
+    checkpoint::chunk_indices(dir)
 }
 
-/// Stream chunk files (each found in one of `dirs`) into one file at `out`, with row
-/// groups of `ROW_GROUP` rows and the study's metadata. Memory stays at about one row
-/// group. `traj` selects the trajectory files instead of the sample files.
+/// Stream the chunks of `plan` (each found in one of `dirs`, verified against its commit
+/// record and `study_hash`) into one file at `out`, with row groups of `ROW_GROUP` rows
+/// and the study's metadata. Memory stays at about one row group plus one chunk. `traj`
+/// selects the trajectory files instead of the sample files.
 pub fn assemble(
     dirs: &[PathBuf],
-    n_chunks: u64,
+    plan: &Plan,
+    study_hash: &str,
     out: &Path,
     metadata: Vec<(String, String)>,
     traj: bool,
 ) -> io::Result<u64> {
-    let tmp = out.with_extension("parquet.tmp");
-    let file = File::create(&tmp)?;
-    let mut writer: Option<BatchedWriter<File>> = None;
+    let mut tmp = TempFile::create(out)?;
+    match stream_chunks(dirs, plan, study_hash, metadata, traj, &mut tmp) {
+        Ok(rows) => {
+            tmp.commit()?;
+            Ok(rows)
+        }
+        Err(AsmError::Io(e)) => Err(e),
+        Err(AsmError::Write(e)) => Err(tmp.write_error(e)),
+    }
+}
+
+enum AsmError {
+    Io(io::Error),
+    Write(PolarsError),
+}
+
+impl From<io::Error> for AsmError {
+    fn from(e: io::Error) -> Self {
+        AsmError::Io(e)
+    }
+}
+
+fn stream_chunks<'t>(
+    dirs: &[PathBuf],
+    plan: &Plan,
+    study_hash: &str,
+    metadata: Vec<(String, String)>,
+    traj: bool,
+    tmp: &'t mut TempFile,
+) -> Result<u64, AsmError> {
+    let mut sink = Some(tmp);
+    let mut writer: Option<BatchedWriter<&'t mut TempFile>> = None;
     let mut pending: Option<DataFrame> = None;
     let mut rows = 0u64;
-    let flush = |df: &mut DataFrame, writer: &mut Option<BatchedWriter<File>>| -> io::Result<()> {
+    let mut flush = |df: &mut DataFrame,
+                     writer: &mut Option<BatchedWriter<&'t mut TempFile>>|
+     -> Result<(), PolarsError> {
         if writer.is_none() {
             *writer = Some(
-                ParquetWriter::new(file.try_clone()?)
+                ParquetWriter::new(sink.take().expect("one writer per file"))
                     .with_compression(ParquetCompression::Zstd(None))
                     .with_key_value_metadata(Some(KeyValueMetadata::from_static(metadata.clone())))
                     .set_parallel(false)
-                    .batched(df.schema())
-                    .map_err(pl)?,
+                    .batched(df.schema())?,
             );
         }
         df.rechunk_mut();
@@ -300,19 +410,11 @@ pub fn assemble(
             .as_mut()
             .expect("writer just created")
             .write_batch(df)
-            .map_err(pl)
     };
-    for c in 0..n_chunks {
-        let path = dirs
+    for c in plan.chunks.clone() {
+        let dir = dirs
             .iter()
-            .map(|d| {
-                if traj {
-                    traj_path(d, c)
-                } else {
-                    chunk_path(d, c)
-                }
-            })
-            .find(|p| p.exists())
+            .find(|d| chunk_path(d, c).exists())
             .ok_or_else(|| {
                 io::Error::new(
                     io::ErrorKind::NotFound,
@@ -325,7 +427,13 @@ pub fn assemble(
                     ),
                 )
             })?;
-        let df = read(&path)?;
+        let want = Expected {
+            rows: plan.rows_of(c),
+            chunk_size: plan.chunk,
+            study_hash,
+            traj,
+        };
+        let df = checkpoint::read_for_assembly(dir, c, &want, traj)?;
         rows += df.height() as u64;
         let mut acc = match pending.take() {
             None => df,
@@ -336,32 +444,28 @@ pub fn assemble(
         };
         while acc.height() >= ROW_GROUP {
             let mut head = acc.slice(0, ROW_GROUP);
-            flush(&mut head, &mut writer)?;
+            flush(&mut head, &mut writer).map_err(AsmError::Write)?;
             acc = acc.slice(ROW_GROUP as i64, acc.height() - ROW_GROUP);
         }
         pending = Some(acc);
     }
     if let Some(mut p) = pending.take() {
         if p.height() > 0 || writer.is_none() {
-            flush(&mut p, &mut writer)?;
+            flush(&mut p, &mut writer).map_err(AsmError::Write)?;
         }
     }
     match writer {
         Some(w) => {
-            w.finish().map_err(pl)?;
+            w.finish().map_err(AsmError::Write)?;
         }
-        None => {
-            return Err(io::Error::other("no chunks to assemble"));
-        }
+        None => return Err(io::Error::other("no chunks to assemble").into()),
     }
-    file.sync_all()?;
-    drop(file);
-    fs::rename(&tmp, out)?;
     Ok(rows)
 }
 
-/// The run manifest: what a directory's checkpoints belong to. A resume or a merge refuses
-/// to mix checkpoints of another study.
+/// The run manifest (`manifest.txt`): what a folder's checkpoints belong to, and which
+/// output files grouser wrote there. A resume or a merge refuses to mix checkpoints of
+/// another study; `--fresh` deletes only the files a manifest names.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Manifest {
     pub study_hash: String,
@@ -371,6 +475,17 @@ pub struct Manifest {
     pub n_chunks: u64,
     /// (K, N) for a shard.
     pub shard: Option<(u64, u64)>,
+    /// Output files grouser wrote into the folder (plain names, e.g. `sobol.parquet`).
+    pub outputs: Vec<String>,
+}
+
+/// Whether `name` may be listed as an output: a plain file name inside the folder.
+fn plain_name(name: &str) -> bool {
+    let p = Path::new(name);
+    !name.is_empty()
+        && !name.starts_with('.')
+        && p.components().count() == 1
+        && matches!(p.components().next(), Some(std::path::Component::Normal(_)))
 }
 
 impl Manifest {
@@ -380,64 +495,164 @@ impl Manifest {
             .map(|(k, n)| format!("{k}/{n}"))
             .unwrap_or_else(|| "none".into());
         let text = format!(
-            "# grouser run manifest: the checkpoints in this folder belong to this study\nstudy_hash = {}\nstudy_file = {}\ntotal_rows = {}\nchunk = {}\nn_chunks = {}\nshard = {shard}\n",
+            "# grouser run manifest: the checkpoints in this folder belong to this study\nstudy_hash = {}\nstudy_file = {}\ntotal_rows = {}\nchunk = {}\nn_chunks = {}\nshard = {shard}\noutputs = {}\n",
             self.study_hash,
             self.study_file.display(),
             self.total_rows,
             self.chunk,
-            self.n_chunks
+            self.n_chunks,
+            self.outputs.join(" ")
         );
-        let tmp = path.with_extension("tmp");
-        let mut f = File::create(&tmp)?;
-        f.write_all(text.as_bytes())?;
-        f.sync_all()?;
-        fs::rename(tmp, path)
+        files::write_bytes_atomic(path, text.as_bytes()).map(|_| ())
     }
 
+    /// Read and check a manifest: every value is validated (a hand-edited or damaged
+    /// manifest is an error naming the line, never a panic later).
     pub fn read(path: &Path) -> io::Result<Manifest> {
-        let text = fs::read_to_string(path)?;
-        let get = |k: &str| -> io::Result<String> {
+        let text = fs::read_to_string(path).map_err(|e| io_kind_at("read", path, e))?;
+        let bad = |line: Option<usize>, m: String| {
+            let at = line.map(|l| format!(":{l}")).unwrap_or_default();
+            io::Error::new(
+                io::ErrorKind::InvalidData,
+                format!("{}{at}: {m}", path.display()),
+            )
+        };
+        let get = |k: &str| -> io::Result<(String, usize)> {
             text.lines()
-                .find_map(|l| {
+                .enumerate()
+                .find_map(|(i, l)| {
                     l.strip_prefix(k)
                         .and_then(|r| r.trim_start().strip_prefix('='))
-                        .map(|v| v.trim().to_string())
+                        .map(|v| (v.trim().to_string(), i + 1))
                 })
-                .ok_or_else(|| {
-                    io::Error::new(
-                        io::ErrorKind::InvalidData,
-                        format!("{}: missing `{k}`", path.display()),
-                    )
-                })
+                .ok_or_else(|| bad(None, format!("missing `{k}`")))
         };
         let num = |k: &str| -> io::Result<u64> {
-            get(k)?.parse().map_err(|_| {
-                io::Error::new(
-                    io::ErrorKind::InvalidData,
-                    format!("{}: bad `{k}`", path.display()),
+            let (v, l) = get(k)?;
+            v.parse().map_err(|_| {
+                bad(
+                    Some(l),
+                    format!("`{k} = {v}` is not a non-negative integer"),
                 )
             })
         };
-        let shard = match get("shard")?.as_str() {
+        let (study_hash, l) = get("study_hash")?;
+        if study_hash.len() != 64 || !study_hash.bytes().all(|b| b.is_ascii_hexdigit()) {
+            return Err(bad(
+                Some(l),
+                format!("`study_hash = {study_hash}` is not a SHA-256 (64 hex digits)"),
+            ));
+        }
+        let total_rows = num("total_rows")?;
+        let chunk = num("chunk")?;
+        if chunk == 0 {
+            return Err(bad(
+                Some(get("chunk")?.1),
+                "`chunk = 0`: must be at least 1".into(),
+            ));
+        }
+        let n_chunks = num("n_chunks")?;
+        if n_chunks != total_rows.div_ceil(chunk) {
+            return Err(bad(
+                Some(get("n_chunks")?.1),
+                format!(
+                    "`n_chunks = {n_chunks}` does not match {total_rows} rows in chunks of {chunk}"
+                ),
+            ));
+        }
+        let (sh, l) = get("shard")?;
+        let shard = match sh.as_str() {
             "none" => None,
             s => {
-                let (k, n) = s
+                let parsed = s
                     .split_once('/')
-                    .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidData, "bad shard"))?;
-                Some((
-                    k.parse().map_err(|_| io::Error::other("bad shard"))?,
-                    n.parse().map_err(|_| io::Error::other("bad shard"))?,
-                ))
+                    .and_then(|(k, n)| Some((k.parse::<u64>().ok()?, n.parse::<u64>().ok()?)))
+                    .filter(|(k, n)| k < n);
+                Some(parsed.ok_or_else(|| {
+                    bad(
+                        Some(l),
+                        format!("`shard = {s}` is not none or K/N with K < N"),
+                    )
+                })?)
             }
         };
+        let outputs = match get("outputs") {
+            Ok((v, l)) => {
+                let names: Vec<String> = v.split_whitespace().map(str::to_string).collect();
+                if let Some(n) = names.iter().find(|n| !plain_name(n)) {
+                    return Err(bad(
+                        Some(l),
+                        format!("output `{n}` is not a plain file name in this folder"),
+                    ));
+                }
+                names
+            }
+            Err(_) => Vec::new(),
+        };
         Ok(Manifest {
-            study_hash: get("study_hash")?,
-            study_file: PathBuf::from(get("study_file")?),
-            total_rows: num("total_rows")?,
-            chunk: num("chunk")?,
-            n_chunks: num("n_chunks")?,
+            study_hash,
+            study_file: PathBuf::from(get("study_file")?.0),
+            total_rows,
+            chunk,
+            n_chunks,
             shard,
+            outputs,
         })
+    }
+
+    /// Delete every file this manifest says grouser wrote in `dir`: its chunk files and
+    /// commit records, the outputs it lists, `shard.done`, and the manifest itself; never
+    /// through a symbolic link, never a file it does not name (moved-aside chunks in
+    /// `chunks/damaged/` and foreign files stay). Returns how many files were removed.
+    pub fn discard(&self, dir: &Path) -> io::Result<usize> {
+        let chunks = dir.join("chunks");
+        let mut n = 0;
+        match fs::symlink_metadata(&chunks) {
+            Ok(m) if m.file_type().is_symlink() => {
+                return Err(io_at(
+                    "discard the checkpoints in",
+                    &chunks,
+                    "it is a symbolic link, and grouser does not delete through links: remove it yourself",
+                ));
+            }
+            Ok(m) if m.is_dir() => {
+                for c in checkpoint::chunk_indices(&chunks)?
+                    .into_iter()
+                    .filter(|&c| c < self.n_chunks)
+                {
+                    for p in [
+                        chunk_path(&chunks, c),
+                        record_path(&chunks, c),
+                        traj_path(&chunks, c),
+                    ] {
+                        n += usize::from(files::remove_plain_file(&p)?);
+                    }
+                }
+                let _ = fs::remove_dir(&chunks); // only if now empty
+            }
+            _ => {}
+        }
+        for name in self
+            .outputs
+            .iter()
+            .map(String::as_str)
+            .chain(["shard.done"])
+        {
+            let p = dir.join(name);
+            // A Parquet output is removed only if it says it is this study's.
+            if name.ends_with(".parquet") && files::is_plain_file(&p) {
+                let ours = read_metadata(&p).ok().is_some_and(|md| {
+                    md.iter()
+                        .any(|(k, v)| k == "grouser.study_hash" && *v == self.study_hash)
+                });
+                if !ours {
+                    continue;
+                }
+            }
+            n += usize::from(files::remove_plain_file(&p)?);
+        }
+        n += usize::from(files::remove_plain_file(&dir.join("manifest.txt"))?);
+        Ok(n)
     }
 }
 
@@ -463,7 +678,7 @@ pub fn write_design(
     ch: &ChunkResult,
 ) -> io::Result<()> {
     let mut df = chunk_frame(study, model, ch)?;
-    let md = study_metadata(study, model, ch.status.len() as u64);
+    let md = study_metadata_with_text(study, model, ch.status.len() as u64);
     write_atomic(path, &mut df, Some(md))
 }
 

@@ -142,11 +142,22 @@ pub struct Plan {
 }
 
 impl Plan {
+    /// The plan of `total_rows` rows in chunks of `chunk` rows, for shard K of N or all.
+    ///
+    /// # Panics
+    /// If `chunk` is 0 or the shard is not K < N: callers validate both (the command line,
+    /// the study and the manifest refuse them with a message).
     pub fn new(total_rows: u64, chunk: u64, shard: Option<(u64, u64)>) -> Plan {
+        assert!(chunk > 0, "a plan needs a chunk size of at least 1");
         let n_chunks = total_rows.div_ceil(chunk);
+        // u128: k * n_chunks overflows u64 for large shard counts.
+        let cut = |k: u64, n: u64| (k as u128 * n_chunks as u128 / n as u128) as u64;
         let chunks = match shard {
             None => 0..n_chunks,
-            Some((k, n)) => (k * n_chunks / n)..((k + 1) * n_chunks / n),
+            Some((k, n)) => {
+                assert!(k < n, "shard K/N needs K < N");
+                cut(k, n)..cut(k + 1, n)
+            }
         };
         Plan {
             total_rows,
@@ -158,7 +169,8 @@ impl Plan {
     }
 
     pub fn rows_of(&self, c: u64) -> Range<u64> {
-        (c * self.chunk)..((c + 1) * self.chunk).min(self.total_rows)
+        let start = c.saturating_mul(self.chunk).min(self.total_rows);
+        start..start.saturating_add(self.chunk).min(self.total_rows)
     }
 
     pub fn rows(&self) -> u64 {
@@ -194,7 +206,6 @@ pub fn run(
 ) -> std::io::Result<Summary> {
     let started = Instant::now();
     let done = store.committed()?;
-    let todo: Vec<u64> = plan.chunks.clone().filter(|c| !done.contains(c)).collect();
     let resumed_chunks: Vec<u64> = plan.chunks.clone().filter(|c| done.contains(c)).collect();
     let resumed: u64 = resumed_chunks
         .iter()
@@ -203,16 +214,21 @@ pub fn run(
     observer.start(plan.rows(), resumed);
     let failed = AtomicU64::new(0);
     let evaluated = AtomicU64::new(0);
-    todo.par_iter().try_for_each(|&c| -> std::io::Result<()> {
-        let rows = plan.rows_of(c);
-        let n = rows.end - rows.start;
-        let res = evaluate_chunk(study, model, design, c, rows);
-        failed.fetch_add(res.failures(), Ordering::Relaxed);
-        store.commit(&res)?;
-        evaluated.fetch_add(n, Ordering::Relaxed);
-        observer.advance(n);
-        Ok(())
-    })?;
+    // The chunk indices are iterated lazily: a plan may have many more than fit in memory.
+    plan.chunks
+        .clone()
+        .into_par_iter()
+        .filter(|c| !done.contains(c))
+        .try_for_each(|c| -> std::io::Result<()> {
+            let rows = plan.rows_of(c);
+            let n = rows.end - rows.start;
+            let res = evaluate_chunk(study, model, design, c, rows);
+            failed.fetch_add(res.failures(), Ordering::Relaxed);
+            store.commit(&res)?;
+            evaluated.fetch_add(n, Ordering::Relaxed);
+            observer.advance(n);
+            Ok(())
+        })?;
     observer.finish();
     Ok(Summary {
         evaluated: evaluated.into_inner(),
@@ -223,9 +239,17 @@ pub fn run(
     })
 }
 
+/// The most worker threads a run starts (more only oversubscribe any machine there is).
+pub const MAX_THREADS: usize = 1024;
+
 /// The thread count for a run: an explicit request, else the CPUs Slurm gave the task
-/// (`SLURM_CPUS_PER_TASK`, then `SLURM_CPUS_ON_NODE`), else all cores.
+/// (`SLURM_CPUS_PER_TASK`, then `SLURM_CPUS_ON_NODE`), else all cores; 1 to
+/// `MAX_THREADS`.
 pub fn thread_count(requested: Option<usize>) -> usize {
+    thread_count_unclamped(requested).clamp(1, MAX_THREADS)
+}
+
+fn thread_count_unclamped(requested: Option<usize>) -> usize {
     if let Some(n) = requested {
         return n.max(1);
     }

@@ -28,7 +28,7 @@ pub(super) fn parse(
         if let Some(files) = t.strings(src, "sets") {
             for (f, span) in files {
                 let p = study_dir.join(&f);
-                match std::fs::read_to_string(&p) {
+                match super::read_text(&p, super::MAX_STUDY_BYTES) {
                     Err(e) => {
                         set_errors = true;
                         src.error(

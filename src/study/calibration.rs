@@ -90,7 +90,7 @@ fn parse_selection(
     if let Some(files) = t.strings(src, "sets") {
         for (f, span) in files {
             let p = study_dir.join(&f);
-            match std::fs::read_to_string(&p) {
+            match super::read_text(&p, super::MAX_STUDY_BYTES) {
                 Err(e) => src.error(
                     span,
                     &t.key_path("sets"),
@@ -146,8 +146,8 @@ fn parse_spec(
     let data = match t.string(src, "data") {
         Some((d, span)) => {
             let p = study_dir.join(&d);
-            match std::fs::read(&p) {
-                Ok(bytes) => hasher.update(&bytes),
+            match super::read_text(&p, super::MAX_DATA_BYTES) {
+                Ok(text) => hasher.update(text.as_bytes()),
                 Err(e) => src.error(
                     span,
                     "calibration.data",

@@ -84,13 +84,66 @@ impl Study {
 /// Why a study cannot be loaded.
 #[derive(Debug, thiserror::Error)]
 pub enum StudyError {
-    #[error("cannot read study file {path}: {source}: check the path")]
-    Read {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    #[error("cannot read the study file {}: {reason}", path.display())]
+    Read { path: PathBuf, reason: String },
     #[error("{0}")]
     Invalid(Diagnostics),
+}
+
+/// The largest study file or parameter-set file grouser reads (studies are a few KiB).
+pub const MAX_STUDY_BYTES: u64 = 1 << 20;
+/// The largest measurement file (`[calibration] data`) grouser reads.
+pub const MAX_DATA_BYTES: u64 = 256 << 20;
+
+/// Read a text input file: a regular file (never a FIFO, a device or a folder, which are
+/// refused without blocking), at most `max` bytes, UTF-8. `Err` says why, and what to do.
+pub fn read_text(path: &Path, max: u64) -> Result<String, String> {
+    use std::io::Read;
+    use std::os::unix::fs::{FileTypeExt, OpenOptionsExt};
+    // O_NONBLOCK: opening a FIFO must not wait for a writer.
+    let f = std::fs::OpenOptions::new()
+        .read(true)
+        .custom_flags(libc::O_NONBLOCK | libc::O_CLOEXEC)
+        .open(path)
+        .map_err(|e| format!("{e}: check the path"))?;
+    let m = f.metadata().map_err(|e| e.to_string())?;
+    let ft = m.file_type();
+    if !ft.is_file() {
+        let kind = if ft.is_dir() {
+            "a folder"
+        } else if ft.is_fifo() {
+            "a FIFO (named pipe)"
+        } else if ft.is_char_device() || ft.is_block_device() {
+            "a device"
+        } else if ft.is_socket() {
+            "a socket"
+        } else {
+            "not a regular file"
+        };
+        return Err(format!(
+            "it is {kind}, not a regular file: give a file's path"
+        ));
+    }
+    if m.len() > max {
+        return Err(format!(
+            "it is {} bytes, more than the {max} bytes grouser reads from such a file: is it the right file?",
+            m.len()
+        ));
+    }
+    let mut bytes = Vec::with_capacity(m.len() as usize);
+    f.take(max + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| e.to_string())?;
+    if bytes.len() as u64 > max {
+        return Err(format!(
+            "it is more than the {max} bytes grouser reads from such a file: is it the right file?"
+        ));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        let line = e.as_bytes()[..at].iter().filter(|&&b| b == b'\n').count() + 1;
+        format!("it is not UTF-8 text (invalid byte at offset {at}, line {line}): save it as UTF-8")
+    })
 }
 
 const TOP_KEYS: &[&str] = &[
@@ -108,9 +161,9 @@ const TOP_KEYS: &[&str] = &[
 
 /// Load and validate a study file.
 pub fn load(path: &Path) -> Result<Study, StudyError> {
-    let text = std::fs::read_to_string(path).map_err(|source| StudyError::Read {
+    let text = read_text(path, MAX_STUDY_BYTES).map_err(|reason| StudyError::Read {
         path: path.to_path_buf(),
-        source,
+        reason,
     })?;
     parse(path, &text).map_err(|d| StudyError::Invalid(Diagnostics(d)))
 }
