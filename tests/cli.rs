@@ -292,7 +292,12 @@ fn check_rejection(o: &Output, file: &str, exp: &Expectation) -> Result<Vec<Diag
         }
     }
     if let Some(n) = exp.problems {
-        if diags.len() != n || !err.contains(&format!("{n} problems found")) {
+        let summary = if n == 1 {
+            "1 problem found".to_string()
+        } else {
+            format!("{n} problems found")
+        };
+        if diags.len() != n || !err.contains(&summary) {
             return Err(format!(
                 "expected {n} problems reported at once, parsed {}{}",
                 diags.len(),

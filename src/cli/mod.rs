@@ -70,8 +70,8 @@ enum Command {
         /// all cores).
         #[arg(long, value_parser = clap::value_parser!(u64).range(1..=grouser::runner::MAX_THREADS as u64))]
         threads: Option<u64>,
-        /// Rows per chunk (checkpoint unit, at least 1); results do not depend on it.
-        #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+        /// Rows per chunk (checkpoint unit, 1 to 1048576); results do not depend on it.
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=grouser::study::MAX_CHUNK))]
         chunk: Option<u64>,
         /// Discard the checkpoints and outputs an earlier run left in OUT (only the files
         /// its manifest.txt names) and start over.

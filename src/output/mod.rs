@@ -545,10 +545,13 @@ impl Manifest {
         }
         let total_rows = num("total_rows")?;
         let chunk = num("chunk")?;
-        if chunk == 0 {
+        if chunk == 0 || chunk > crate::study::MAX_CHUNK {
             return Err(bad(
                 Some(get("chunk")?.1),
-                "`chunk = 0`: must be at least 1".into(),
+                format!(
+                    "`chunk = {chunk}`: must be between 1 and {}",
+                    crate::study::MAX_CHUNK
+                ),
             ));
         }
         let n_chunks = num("n_chunks")?;

@@ -20,6 +20,15 @@ pub struct Analyses {
     pub pce: Option<PceSpec>,
 }
 
+/// The most bootstrap resamples of the Sobol' indices (the interval's Monte Carlo error
+/// is negligible long before).
+pub const MAX_BOOTSTRAP: u64 = 10_000;
+/// The most iterations of the paper's Eq. 17 loop (the paper uses 1000).
+pub const MAX_LOCAL_ITERATIONS: u64 = 100_000;
+/// The highest PCE degree, and the most basis terms a PCE may have.
+pub const MAX_PCE_DEGREE: u64 = 30;
+pub const MAX_PCE_TERMS: usize = 10_000;
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct SobolSpec {
     pub bootstrap: usize,
@@ -30,6 +39,25 @@ pub struct SobolSpec {
 pub struct PceSpec {
     pub degree: usize,
     pub q_norm: f64,
+}
+
+/// Number of PCE basis terms over `d` inputs (`None`: too many to count, far beyond the
+/// limit): the total-degree count C(d + p, p) bounds it; the exact (hyperbolic) count is
+/// enumerated only when that bound is small.
+fn pce_terms(d: usize, degree: usize, q: f64) -> Option<usize> {
+    let mut bound: u128 = 1;
+    for i in 1..=degree as u128 {
+        bound = bound.checked_mul(d as u128 + i)? / i;
+        if bound > 1_000_000 {
+            return None;
+        }
+    }
+    if q >= 1.0 || d == 0 {
+        return Some(bound as usize);
+    }
+    crate::analysis::global::pce::multi_indices(d, degree, q)
+        .ok()
+        .map(|m| m.len())
 }
 
 /// Parse `[analysis]`, checked against the study's design and inputs.
@@ -61,19 +89,34 @@ pub(super) fn parse(
                         }
                         o.h0 = h;
                     }
-                    if let Some((i, _)) = lt.unsigned(src, "iterations") {
-                        o.iterations = i as usize;
-                    }
-                    if let Some((i, span)) = lt.unsigned(src, "discard") {
-                        if i as usize >= o.iterations {
+                    if let Some((i, span)) = lt.unsigned(src, "iterations") {
+                        if !(1..=MAX_LOCAL_ITERATIONS).contains(&i) {
                             src.error(
                                 span,
-                                "analysis.local.discard",
-                                "discard must be smaller than iterations",
-                                "the paper discards 10 of 1000",
+                                "analysis.local.iterations",
+                                format!("iterations must be between 1 and {MAX_LOCAL_ITERATIONS}, got {i}"),
+                                "the paper iterates Eq. 17 1000 times",
                             );
+                        } else {
+                            o.iterations = i as usize;
                         }
-                        o.discard = i as usize;
+                    }
+                    let discard = lt.unsigned(src, "discard");
+                    if let Some((i, _)) = discard {
+                        o.discard = usize::try_from(i).unwrap_or(usize::MAX);
+                    }
+                    if o.discard >= o.iterations {
+                        let span = discard.map(|d| d.1).unwrap_or_else(|| lt.span.clone());
+                        src.error(
+                            span,
+                            "analysis.local.discard",
+                            format!(
+                                "discard ({}) must be smaller than iterations ({})",
+                                o.discard, o.iterations
+                            ),
+                            "the paper discards 10 of 1000",
+                        );
+                        o.discard = 0;
                     }
                     if let Some(outs) = lt.strings(src, "eq17_outputs") {
                         o.eq17_outputs = outs
@@ -119,8 +162,17 @@ pub(super) fn parse(
                 }
                 toml::de::DeValue::Table(st) => {
                     let mut st = Table::new("analysis.sobol", v.span(), st);
-                    if let Some((b, _)) = st.unsigned(src, "bootstrap") {
-                        spec.bootstrap = b as usize;
+                    if let Some((b, span)) = st.unsigned(src, "bootstrap") {
+                        if b > MAX_BOOTSTRAP {
+                            src.error(
+                                span,
+                                "analysis.sobol.bootstrap",
+                                format!("bootstrap must be at most {MAX_BOOTSTRAP}, got {b}"),
+                                "100 to 1000 resamples give stable 95% intervals, e.g. bootstrap = 200",
+                            );
+                        } else {
+                            spec.bootstrap = b as usize;
+                        }
                     }
                     if let Some((c, span)) = st.number(src, "confidence") {
                         if !(0.0 < c && c < 1.0) {
@@ -189,12 +241,10 @@ pub(super) fn parse(
             }
         }
         if let Some(mut pt) = t.table(src, "pce") {
-            let degree = pt
-                .unsigned(src, "degree")
-                .map(|v| v.0 as usize)
-                .unwrap_or(4);
+            let (degree, dspan) = pt.unsigned(src, "degree").unwrap_or((4, pt.span.clone()));
             let q_norm = pt.number(src, "q_norm").map(|v| v.0).unwrap_or(1.0);
-            if !(q_norm > 0.0 && q_norm <= 1.0) {
+            let q_ok = q_norm > 0.0 && q_norm <= 1.0;
+            if !q_ok {
                 src.error(
                     pt.span.clone(),
                     "analysis.pce.q_norm",
@@ -202,6 +252,43 @@ pub(super) fn parse(
                     "use 1 (total degree) or e.g. 0.75 (hyperbolic)",
                 );
             }
+            let degree = if !(1..=MAX_PCE_DEGREE).contains(&degree) {
+                src.error(
+                    dspan,
+                    "analysis.pce.degree",
+                    format!("degree must be between 1 and {MAX_PCE_DEGREE}, got {degree}"),
+                    "degrees 2 to 8 are typical, e.g. degree = 4",
+                );
+                4
+            } else {
+                let degree = degree as usize;
+                if q_ok {
+                    if let Some(terms) = pce_terms(inputs.len(), degree, q_norm) {
+                        if terms > MAX_PCE_TERMS {
+                            src.error(
+                                dspan,
+                                "analysis.pce.degree",
+                                format!(
+                                    "a degree-{degree} PCE over {} inputs has {terms} basis terms, more than {MAX_PCE_TERMS}",
+                                    inputs.len()
+                                ),
+                                "lower the degree, or use q_norm < 1 (hyperbolic truncation)",
+                            );
+                        }
+                    } else {
+                        src.error(
+                            dspan,
+                            "analysis.pce.degree",
+                            format!(
+                                "a degree-{degree} PCE over {} inputs has more than 1000000 total-degree basis terms (grouser allows {MAX_PCE_TERMS})",
+                                inputs.len()
+                            ),
+                            "lower the degree, or use q_norm < 1 (hyperbolic truncation)",
+                        );
+                    }
+                }
+                degree
+            };
             for inp in inputs {
                 if !matches!(
                     inp.dist,

@@ -7,6 +7,41 @@ use crate::params::{ParamSet, Registry};
 use sha2::{Digest, Sha256};
 use std::path::Path;
 
+/// The local analysis runs at the base point: check in `validate` that the model can be
+/// evaluated there (and differentiated), so that a run does not fail at its end.
+pub(super) fn check_base_point(
+    src: &mut Source<'_>,
+    top: &Table<'_, '_>,
+    model: &super::ModelSpec,
+    base: &ParamSet,
+    constants: &[(usize, f64)],
+) {
+    let m = model.build();
+    let mut x = base.values.clone();
+    for &(i, v) in constants {
+        x[i] = v;
+    }
+    let mut y = vec![0.0; m.outputs().len()];
+    let mut problem = m.evaluate(&x, &mut y).err();
+    if problem.is_none() {
+        for k in 0..x.len() {
+            if let Some(Err(e)) = m.derivative(&x, k, &mut y) {
+                problem = Some(e);
+                break;
+            }
+        }
+    }
+    if let Some(e) = problem {
+        let span = top.table.get("base").map(|v| v.span()).unwrap_or(0..0);
+        src.error(
+            span,
+            "base",
+            format!("the base point is invalid, and the local analysis runs there: {e}"),
+            "change the base values (or the parameter sets) so that the model can be evaluated at the base point",
+        );
+    }
+}
+
 /// Parse `[base]` and assemble the base point. Diagnostics of the set files themselves go to
 /// `extra_diags`; `None` when the base is incomplete (the reason is reported).
 pub(super) fn parse(

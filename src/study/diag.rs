@@ -136,24 +136,31 @@ pub fn kind(v: &DeValue<'_>) -> &'static str {
     }
 }
 
+/// The value of a TOML integer, wide enough for every u64 and i64 (`None`: out of range
+/// even for i128, or malformed).
+pub fn integer(v: &DeValue<'_>) -> Option<i128> {
+    let DeValue::Integer(i) = v else {
+        return None;
+    };
+    let s: String = i.as_str().chars().filter(|c| *c != '_').collect();
+    let (neg, digits) = match s.strip_prefix('-') {
+        Some(d) => (true, d.to_string()),
+        None => (false, s.trim_start_matches('+').to_string()),
+    };
+    let digits = digits
+        .trim_start_matches("0x")
+        .trim_start_matches("0o")
+        .trim_start_matches("0b")
+        .to_string();
+    i128::from_str_radix(&digits, i.radix())
+        .ok()
+        .map(|v| if neg { -v } else { v })
+}
+
 /// Numeric value of an integer or float.
 pub fn number(v: &DeValue<'_>) -> Option<f64> {
     match v {
-        DeValue::Integer(i) => {
-            let s: String = i.as_str().chars().filter(|c| *c != '_').collect();
-            let (neg, digits) = match s.strip_prefix('-') {
-                Some(d) => (true, d.to_string()),
-                None => (false, s.trim_start_matches('+').to_string()),
-            };
-            let digits = digits
-                .trim_start_matches("0x")
-                .trim_start_matches("0o")
-                .trim_start_matches("0b")
-                .to_string();
-            i64::from_str_radix(&digits, i.radix())
-                .ok()
-                .map(|v| if neg { -(v as f64) } else { v as f64 })
-        }
+        DeValue::Integer(_) => integer(v).map(|x| x as f64),
         DeValue::Float(f) => {
             let s: String = f.as_str().chars().filter(|c| *c != '_').collect();
             match s.as_str() {
@@ -164,6 +171,32 @@ pub fn number(v: &DeValue<'_>) -> Option<f64> {
             }
         }
         _ => None,
+    }
+}
+
+/// Why a TOML value is not a non-negative 64-bit integer (`Ok` if it is one).
+pub fn as_unsigned(v: &DeValue<'_>) -> Result<u64, String> {
+    match (v, integer(v), number(v)) {
+        (DeValue::Integer(_), Some(x), _) if x < 0 => {
+            Err(format!("expected a non-negative integer, found {x}"))
+        }
+        (DeValue::Integer(_), Some(x), _) => u64::try_from(x).map_err(|_| {
+            format!("{x} is larger than the largest integer grouser reads, 18446744073709551615 (2^64 - 1)")
+        }),
+        (DeValue::Integer(_), None, _) => Err(
+            "expected a non-negative integer, found an integer beyond 2^64".to_string(),
+        ),
+        (DeValue::Float(_), _, Some(x)) if x.is_finite() && x.fract() == 0.0 && x >= 0.0 => Err(
+            format!(
+                "expected a non-negative integer, found the float {x:e}: write it as an integer{}",
+                if x < 1e20 { format!(", {}", x as u64) } else { String::new() }
+            ),
+        ),
+        (_, _, Some(x)) => Err(format!("expected a non-negative integer, found {x}")),
+        (other, _, None) => Err(format!(
+            "expected a non-negative integer, found {}",
+            kind(other)
+        )),
     }
 }
 
@@ -259,30 +292,39 @@ impl<'a, 's> Table<'a, 's> {
         }
     }
 
-    /// A non-negative integer.
+    /// A non-negative integer (up to 2^64 - 1).
     pub fn unsigned(&mut self, src: &mut Source<'_>, key: &str) -> Option<(u64, Range<usize>)> {
         let v = self.raw(key)?;
-        match (v.get_ref(), number(v.get_ref())) {
-            (DeValue::Integer(_), Some(x)) if x >= 0.0 => Some((x as u64, v.span())),
-            (_, Some(x)) => {
+        match as_unsigned(v.get_ref()) {
+            Ok(x) => Some((x, v.span())),
+            Err(msg) => {
                 src.error(
                     v.span(),
                     &self.key_path(key),
-                    format!("expected a non-negative integer, found {x}"),
-                    "give a whole number such as 1024",
-                );
-                None
-            }
-            (other, None) => {
-                src.error(
-                    v.span(),
-                    &self.key_path(key),
-                    format!("expected a non-negative integer, found {}", kind(other)),
+                    msg,
                     "give a whole number such as 1024",
                 );
                 None
             }
         }
+    }
+
+    /// An array of non-negative integers.
+    pub fn unsigneds(
+        &mut self,
+        src: &mut Source<'_>,
+        key: &str,
+    ) -> Option<Vec<(u64, Range<usize>)>> {
+        let (arr, _) = self.array(src, key)?;
+        let path = self.key_path(key);
+        let mut out = Vec::new();
+        for v in arr {
+            match as_unsigned(v.get_ref()) {
+                Ok(x) => out.push((x, v.span())),
+                Err(msg) => src.error(v.span(), &path, msg, "give whole numbers such as 11"),
+            }
+        }
+        Some(out)
     }
 
     pub fn boolean(&mut self, src: &mut Source<'_>, key: &str) -> Option<(bool, Range<usize>)> {

@@ -83,6 +83,50 @@ impl Derived {
 /// A diagnostic: span, key, message, help.
 pub type ExprError = (Range<usize>, String, String, String);
 
+/// The longest derived expression (characters). Parsing and evaluating recurse over the
+/// expression tree, so its size is bounded before it is parsed; real couplings are a few
+/// dozen characters.
+pub const MAX_EXPR_LEN: usize = 1000;
+/// The deepest nesting of parentheses in a derived expression.
+pub const MAX_EXPR_PARENS: usize = 32;
+/// The deepest expression tree (operators nested in operators) after parsing.
+pub const MAX_EXPR_DEPTH: usize = 1000;
+
+/// Why an expression is too large to compile, if it is.
+fn too_large(e: &str) -> Option<String> {
+    let len = e.chars().count();
+    if len > MAX_EXPR_LEN {
+        return Some(format!(
+            "the expression is {len} characters long; at most {MAX_EXPR_LEN} are allowed"
+        ));
+    }
+    let (mut depth, mut max) = (0usize, 0usize);
+    for c in e.chars() {
+        match c {
+            '(' => {
+                depth += 1;
+                max = max.max(depth);
+            }
+            ')' => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+    }
+    (max > MAX_EXPR_PARENS).then(|| {
+        format!("parentheses are nested {max} deep; at most {MAX_EXPR_PARENS} levels are allowed")
+    })
+}
+
+/// Depth of an expression tree, without recursion.
+fn tree_depth(node: &Node<DefaultNumericTypes>) -> usize {
+    let mut max = 0;
+    let mut stack = vec![(node, 1usize)];
+    while let Some((n, d)) = stack.pop() {
+        max = max.max(d);
+        stack.extend(n.children().iter().map(|c| (c, d + 1)));
+    }
+    max
+}
+
 /// Compile `(param, expression, span)` entries and order them so that every derived
 /// parameter is evaluated after the derived parameters it reads. Cycles are errors.
 pub fn compile_all(
@@ -93,7 +137,24 @@ pub fn compile_all(
     let mut compiled = Vec::new();
     for (param, e, span) in raw {
         let key = format!("derived.{}", registry.specs[*param].key);
+        let size_help = "split it into several derived parameters, each a short expression";
+        if let Some(why) = too_large(e) {
+            errors.push((span.clone(), key, why, size_help.into()));
+            continue;
+        }
         let node = match evalexpr::build_operator_tree::<DefaultNumericTypes>(&realify(e)) {
+            Ok(n) if tree_depth(&n) > MAX_EXPR_DEPTH => {
+                errors.push((
+                    span.clone(),
+                    key,
+                    format!(
+                        "the expression nests {} operators deep; at most {MAX_EXPR_DEPTH} are allowed",
+                        tree_depth(&n)
+                    ),
+                    size_help.into(),
+                ));
+                continue;
+            }
             Ok(n) => n,
             Err(err) => {
                 errors.push((span.clone(), key, format!("cannot parse expression \"{e}\": {err}"), "write an arithmetic expression over parameter keys, e.g. \"2.0 + 4 * 0.06925 * w_w / 0.00762\"".into()));
@@ -198,6 +259,45 @@ mod tests {
         let m = d[0].eval(REGISTRY, &REFERENCE).unwrap();
         assert!((m - 2.277).abs() < 1e-12);
         assert_eq!(d[0].deps, vec![idx::W_W]);
+    }
+
+    #[test]
+    fn the_largest_allowed_expressions_evaluate_on_a_small_stack() {
+        // The worst shapes within the limits, evaluated on a thread with a 1 MiB stack
+        // (a sixteenth of the runner's workers' stacks).
+        let flat = "w_w+".repeat((MAX_EXPR_LEN - 3) / 4) + "w_w";
+        let unary = "-".repeat(MAX_EXPR_LEN - 3) + "w_w";
+        let parens = "(".repeat(MAX_EXPR_PARENS) + "w_w" + &")".repeat(MAX_EXPR_PARENS);
+        let mixed = "(-w_w*".repeat(MAX_EXPR_PARENS) + "1" + &")".repeat(MAX_EXPR_PARENS);
+        for e in [flat, unary, parens, mixed] {
+            assert!(e.chars().count() <= MAX_EXPR_LEN);
+            std::thread::Builder::new()
+                .stack_size(1 << 20)
+                .spawn(move || {
+                    let d = compile_all(REGISTRY, &[(idx::M, e.clone(), 0..1)])
+                        .unwrap_or_else(|err| panic!("{e}: {err:?}"));
+                    d[0].eval(REGISTRY, &REFERENCE).unwrap();
+                })
+                .unwrap()
+                .join()
+                .unwrap();
+        }
+    }
+
+    #[test]
+    fn oversized_expressions_are_refused_before_parsing() {
+        for (e, what) in [
+            ("1+".repeat(16_666) + "1", "characters long"),
+            (
+                "(".repeat(100_000) + "1" + &")".repeat(100_000),
+                "characters long",
+            ),
+            ("(".repeat(40) + "1" + &")".repeat(40), "nested 40 deep"),
+        ] {
+            let err = compile_all(REGISTRY, &[(idx::M, e, 0..1)]).unwrap_err();
+            assert!(err[0].2.contains(what), "{:?}", err[0]);
+            assert!(err[0].3.contains("split it"), "{:?}", err[0]);
+        }
     }
 
     #[test]

@@ -23,7 +23,7 @@ pub use analysis::{Analyses, PceSpec, SobolSpec};
 pub use calibration::{CalibrationSpec, Selection};
 pub use design::DesignSpec;
 pub use model::{MODEL_NAMES, ModelSpec};
-pub use run::RunSpec;
+pub use run::{MAX_CHUNK, RunSpec};
 pub use vary::Input;
 
 use crate::params::{ParamSet, Registry};
@@ -232,8 +232,17 @@ fn parse_header(src: &mut Source<'_>, top: &mut Table<'_, '_>, path: &Path) -> H
                 ),
                 None => {}
             }
-            if let Some((o, _)) = t.string(src, "output") {
-                output = PathBuf::from(o);
+            if let Some((o, span)) = t.string(src, "output") {
+                if o.trim().is_empty() {
+                    src.error(
+                        span,
+                        "study.output",
+                        "`output` is empty (it would mean the current folder)",
+                        "name the output folder, e.g. output = \"runs/mystudy\"",
+                    );
+                } else {
+                    output = PathBuf::from(o);
+                }
             }
             t.finish(src, &["name", "description", "seed", "output"]);
         }
@@ -311,6 +320,11 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
         registry,
     );
     let run = run::parse(&mut src, &mut top, allow_outside);
+    if analyses.local.is_some() || matches!(design, DesignSpec::Local) {
+        if let Some(b) = &base {
+            base::check_base_point(&mut src, &top, &model, b, &constants);
+        }
+    }
     let calibration =
         calibration::parse(&mut src, &mut top, registry, study_dir, &mut hasher, &model);
 

@@ -2,6 +2,10 @@
 
 use super::diag::{Source, Table};
 
+/// The most rows in one chunk: a chunk is held in memory while it is evaluated and is
+/// the unit of checkpoints, so larger chunks only lose more work when a run is killed.
+pub const MAX_CHUNK: u64 = 1 << 20;
+
 /// Run-time settings that do not change results.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunSpec {
@@ -38,11 +42,11 @@ pub(super) fn parse(src: &mut Source<'_>, top: &mut Table<'_, '_>, allow_outside
     };
     if let Some(mut t) = top.table(src, "run") {
         if let Some((c, span)) = t.unsigned(src, "chunk") {
-            if c == 0 {
+            if c == 0 || c > MAX_CHUNK {
                 src.error(
                     span,
                     "run.chunk",
-                    "chunk must be > 0",
+                    format!("chunk must be between 1 and {MAX_CHUNK} rows, got {c}"),
                     "use e.g. chunk = 4096",
                 );
             } else {
