@@ -50,6 +50,12 @@ pub(super) fn check_out(dir: &Path, what: &str) -> Result<(), Fail> {
             "{what} is empty: name an output folder, e.g. --out runs/mystudy"
         )));
     }
+    if std::fs::metadata(dir).is_ok_and(|m| !m.is_dir()) {
+        return Err(Fail::input(format!(
+            "cannot use {} as {what}: it is a file, not a folder; choose another --out",
+            dir.display()
+        )));
+    }
     Ok(())
 }
 

@@ -1,6 +1,6 @@
 //! `grouser sample`: write a study's design as Parquet, for an external model to evaluate.
 
-use super::common::{Fail, check_out, load, lock_folder};
+use super::common::{Fail, load, lock_folder};
 use grouser::output;
 use grouser::output::files;
 use grouser::runner;
@@ -14,7 +14,11 @@ pub(super) fn cmd_sample(path: &Path, out: Option<PathBuf>) -> Result<u8, Fail> 
         .build(study.inputs.len(), study.seed)
         .map_err(|e| Fail::input(format!("{}: {e}", path.display())))?;
     let file = out.unwrap_or_else(|| study.output.join("design.parquet"));
-    check_out(&file, "--out")?;
+    if file.as_os_str().is_empty() {
+        return Err(Fail::input(
+            "--out is empty: name the design file, e.g. --out design.parquet",
+        ));
+    }
     let dir = match file.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
         _ => std::path::PathBuf::from("."),
