@@ -10,9 +10,11 @@ For every `*.parquet` directly inside each DIR (not chunks/ or shards/: checkpoi
 carry no metadata by design), it reads the file with pandas (pyarrow engine) and with polars,
 and checks:
 
-- key-value metadata: grouser.study_hash (64 hex digits), grouser.study_text (non-empty),
-  grouser.seed (an unsigned integer) and grouser.version are present, read the same through
-  pyarrow and polars, and every file of one DIR has the same study hash;
+- key-value metadata: grouser.study_hash (64 hex digits), grouser.seed (an unsigned
+  integer) and grouser.version are present, read the same through pyarrow and polars, and
+  every file of one DIR has the same study hash; grouser.study_text (non-empty) is in
+  samples.parquet, and only there when a DIR has a samples.parquet (the other files carry
+  the hash, not another copy of the text);
 - the same column names in the same order, and the same number of rows, in both readers;
 - dtypes: in samples.parquet `sample` is an unsigned integer (uint64), `block`, `status`
   and `reason` are strings, every parameter and output column is float64 in both readers
@@ -41,7 +43,7 @@ import polars as pl
 import pyarrow
 import pyarrow.parquet as pq
 
-REQUIRED_METADATA = ("grouser.study_hash", "grouser.study_text", "grouser.seed", "grouser.version")
+REQUIRED_METADATA = ("grouser.study_hash", "grouser.seed", "grouser.version")
 STATUSES = {"ok", "invalid_domain", "non_finite", "derived_error"}
 LOCAL_STRINGS = {
     "parameter", "symbol", "unit", "output", "output_unit", "fd_stencil", "eq17_stencil",
@@ -72,6 +74,13 @@ def check_metadata(path: Path, probs: Problems) -> dict[str, str]:
         probs.add(path, f"grouser.study_hash is not 64 hex digits: {h!r}")
     if "grouser.study_text" in arrow_md and not arrow_md["grouser.study_text"].strip():
         probs.add(path, "grouser.study_text is empty")
+    if "grouser.study_text" in arrow_md and polars_md.get("grouser.study_text") != arrow_md["grouser.study_text"]:
+        probs.add(path, "metadata `grouser.study_text` differs between pyarrow and polars")
+    with_samples = (path.parent / "samples.parquet").exists()
+    if path.name == "samples.parquet" and "grouser.study_text" not in arrow_md:
+        probs.add(path, "samples.parquet has no `grouser.study_text`")
+    if with_samples and path.name != "samples.parquet" and "grouser.study_text" in arrow_md:
+        probs.add(path, "grouser.study_text is copied beyond samples.parquet")
     seed = arrow_md.get("grouser.seed")
     if seed is not None and not seed.isdigit():
         probs.add(path, f"grouser.seed is not an unsigned integer: {seed!r}")
