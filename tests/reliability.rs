@@ -177,6 +177,29 @@ fn damaged_copied_and_unrecorded_chunks_are_named_moved_aside_and_recomputed() {
 }
 
 #[test]
+fn a_damaged_trajectory_file_is_caught_too() {
+    let tmp = TempDir::new("damaged-traj");
+    let study = root().join("tests/studies/trajectory.toml");
+    let out = tmp.join("out");
+    expect_code(
+        &grouser(tmp.path(), &["run", s(&study), "--out", s(&out)]),
+        0,
+        "first run",
+    );
+    let reference = bytes(&out.join("trajectories.parquet"));
+    garble(&out.join("chunks/traj-00000001.parquet"), 600);
+    let o = grouser(tmp.path(), &["run", s(&study), "--out", s(&out)]);
+    expect_code(&o, 0, "resume over a damaged trajectory file");
+    assert!(
+        stderr(&o).contains("warning: chunk 1 (")
+            && stderr(&o).contains("the bytes of traj-00000001.parquet differ"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(bytes(&out.join("trajectories.parquet")), reference);
+}
+
+#[test]
 fn merge_refuses_duplicated_foreign_and_damaged_chunks() {
     let tmp = TempDir::new("merge-integrity");
     let study = root().join("tests/studies/small.toml");

@@ -120,7 +120,7 @@ pub struct Expected<'a> {
     pub rows: Range<u64>,
     pub chunk_size: u64,
     pub study_hash: &'a str,
-    /// Whether the chunk has a trajectory file.
+    /// Whether the chunk must have a trajectory file.
     pub traj: bool,
 }
 
@@ -159,7 +159,7 @@ pub fn check_record(dir: &Path, c: u64, want: &Expected<'_>) -> Result<ChunkReco
         .map(|n| n.to_string_lossy().to_string())
         .unwrap_or_default();
     if !r.files.iter().any(|(n, _)| *n == chunk_name)
-        || want.traj != r.files.iter().any(|(n, _)| *n == traj_name)
+        || (want.traj && !r.files.iter().any(|(n, _)| *n == traj_name))
     {
         return Err("its commit record does not list the chunk's files".into());
     }
@@ -218,13 +218,27 @@ pub struct Verified {
 /// Verify chunk `c` completely (record, sizes, hashes, sample ids) and return its frames.
 /// `Err` is the reason the chunk cannot be trusted.
 pub fn verify(dir: &Path, c: u64, want: &Expected<'_>) -> Result<Verified, String> {
-    let r = check_record(dir, c, want)?;
+    verify_files(dir, c, want, None)
+}
+
+/// `verify`, reading only the chunk file (`Some(false)`), only the trajectory file
+/// (`Some(true)`) or both (`None`); the record is checked in every case.
+fn verify_files(
+    dir: &Path,
+    c: u64,
+    want: &Expected<'_>,
+    only_traj: Option<bool>,
+) -> Result<Verified, String> {
+    let mut r = check_record(dir, c, want)?;
     let mut samples = None;
     let mut trajectories = None;
     let chunk_name = chunk_path(dir, c)
         .file_name()
         .map(|n| n.to_string_lossy().to_string())
         .unwrap_or_default();
+    if let Some(t) = only_traj {
+        r.files.retain(|(n, _)| (*n == chunk_name) != t);
+    }
     for (name, w) in &r.files {
         let bytes = read_checked(dir, name, w)?;
         let df = frame(bytes, name)?;
@@ -246,6 +260,12 @@ pub fn verify(dir: &Path, c: u64, want: &Expected<'_>) -> Result<Verified, Strin
             }
             trajectories = Some(df);
         }
+    }
+    if only_traj == Some(true) {
+        return Ok(Verified {
+            samples: DataFrame::empty(),
+            trajectories: Some(trajectories.ok_or("its commit record lists no trajectory file")?),
+        });
     }
     Ok(Verified {
         samples: samples.ok_or("its commit record does not list the chunk file")?,
@@ -341,7 +361,7 @@ pub fn read_for_assembly(
     want: &Expected<'_>,
     traj: bool,
 ) -> io::Result<DataFrame> {
-    let v = verify(dir, c, want).map_err(|why| {
+    let v = verify_files(dir, c, want, Some(traj)).map_err(|why| {
         io::Error::new(
             io::ErrorKind::InvalidData,
             format!(
