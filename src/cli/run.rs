@@ -108,8 +108,9 @@ pub(super) fn cmd_run(
         .stack_size(WORKER_STACK)
         .build()
         .map_err(|e| Fail::runtime(format!("cannot start {n_threads} threads: {e}")))?;
-    let (store, damaged) =
-        ParquetChunkStore::open(chunk_dir.clone(), &study, model.as_ref(), plan.clone())?;
+    let (store, damaged) = pool.install(|| {
+        ParquetChunkStore::open(chunk_dir.clone(), &study, model.as_ref(), plan.clone())
+    })?;
     for d in &damaged {
         eprintln!(
             "warning: chunk {} ({}) is damaged: {}; moved it to {} and recomputing it",

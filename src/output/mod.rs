@@ -266,18 +266,31 @@ impl<'a> ParquetChunkStore<'a> {
         model: &'a dyn Model,
         plan: Plan,
     ) -> io::Result<(Self, Vec<Damaged>)> {
+        use rayon::prelude::*;
         let mut committed = BTreeSet::new();
         let mut damaged = Vec::new();
         let present = checkpoint::chunk_indices(&dir)?;
-        for c in plan.chunks.clone().filter(|c| present.contains(c)) {
-            let want = Expected {
-                rows: plan.rows_of(c),
-                chunk_size: plan.chunk,
-                study_hash: &study.hash,
-                traj: !study.run.trajectory_times.is_empty(),
-            };
-            match checkpoint::verify(&dir, c, &want) {
-                Ok(_) => {
+        let candidates: Vec<u64> = plan
+            .chunks
+            .clone()
+            .filter(|c| present.contains(c))
+            .collect();
+        // Verified in parallel (on the caller's rayon pool): a resume reads every byte.
+        let verdicts: Vec<(u64, Result<(), String>)> = candidates
+            .par_iter()
+            .map(|&c| {
+                let want = Expected {
+                    rows: plan.rows_of(c),
+                    chunk_size: plan.chunk,
+                    study_hash: &study.hash,
+                    traj: !study.run.trajectory_times.is_empty(),
+                };
+                (c, checkpoint::verify(&dir, c, &want).map(|_| ()))
+            })
+            .collect();
+        for (c, verdict) in verdicts {
+            match verdict {
+                Ok(()) => {
                     committed.insert(c);
                 }
                 Err(reason) => {
