@@ -11,14 +11,17 @@ carry no metadata by design), it reads the file with pandas (pyarrow engine) and
 and checks:
 
 - key-value metadata: grouser.study_hash (64 hex digits), grouser.seed (an unsigned
-  integer) and grouser.version are present, read the same through pyarrow and polars, and
-  every file of one DIR has the same study hash; grouser.study_text (non-empty) is in
-  samples.parquet, and only there when a DIR has a samples.parquet (the other files carry
-  the hash, not another copy of the text);
+  integer), grouser.version and grouser.json (a JSON object with the study, the model
+  options and a map from each parameter and output key to its column and unit) are present,
+  read the same through pyarrow and polars, pandas puts the same JSON in
+  `DataFrame.attrs["grouser"]`, and every file of one DIR has the same study hash;
+  grouser.study_text (non-empty) is in samples.parquet, and only there when a DIR has a
+  samples.parquet (the other files carry the hash, not another copy of the text);
 - the same column names in the same order, and the same number of rows, in both readers;
 - dtypes: in samples.parquet `sample` is an unsigned integer (uint64), `block`, `status`
   and `reason` are strings, every parameter and output column is float64 in both readers
-  (the float columns are exactly those listed in grouser.units), and nullable outputs come
+  (the float columns are exactly the parameter and output columns listed in grouser.json),
+  and nullable outputs come
   out of pandas as float64 with NaN, not as object or an extension dtype; local.parquet has
   its documented string and float64 columns; other files (global analyses) have only
   string, float64, unsigned-integer and boolean columns;
@@ -33,6 +36,7 @@ Exits 0 when every file passes, 1 with one line per problem otherwise, 2 on bad 
 
 from __future__ import annotations
 
+import json
 import re
 import sys
 from pathlib import Path
@@ -43,7 +47,7 @@ import polars as pl
 import pyarrow
 import pyarrow.parquet as pq
 
-REQUIRED_METADATA = ("grouser.study_hash", "grouser.seed", "grouser.version")
+REQUIRED_METADATA = ("grouser.study_hash", "grouser.seed", "grouser.version", "grouser.json")
 STATUSES = {"ok", "invalid_domain", "non_finite", "derived_error"}
 LOCAL_STRINGS = {
     "parameter", "symbol", "unit", "output", "output_unit", "fd_stencil", "eq17_stencil",
@@ -86,12 +90,40 @@ def check_metadata(path: Path, probs: Problems) -> dict[str, str]:
         probs.add(path, f"grouser.seed is not an unsigned integer: {seed!r}")
     if "grouser.version" in arrow_md and not arrow_md["grouser.version"].strip():
         probs.add(path, "grouser.version is empty")
+    doc = study_json(arrow_md)
+    if "grouser.json" in arrow_md and doc is None:
+        probs.add(path, "grouser.json is not a JSON object")
+    elif doc is not None:
+        for key in ("study", "model", "design", "parameters", "outputs", "varied", "kept_outputs"):
+            if key not in doc:
+                probs.add(path, f"grouser.json has no `{key}`")
+        for k, p in doc.get("parameters", {}).items():
+            if not isinstance(p, dict) or not {"column", "unit"} <= p.keys():
+                probs.add(path, f"grouser.json parameter `{k}` has no column and unit")
+        if ("file" in doc.get("study", {})) != ("grouser.study_text" in arrow_md):
+            probs.add(path, "grouser.json carries the study (`study.file`) exactly where grouser.study_text is")
+        if doc.get("study", {}).get("hash") != arrow_md.get("grouser.study_hash"):
+            probs.add(path, "grouser.json's study hash differs from grouser.study_hash")
+        attrs = pd.read_parquet(path, engine="pyarrow").attrs
+        if attrs.get("grouser") != doc:
+            probs.add(path, "pandas' DataFrame.attrs['grouser'] is not grouser.json")
     return arrow_md
 
 
-def float_columns_from_units(md: dict[str, str]) -> list[str]:
-    units = md.get("grouser.units", "")
-    return [entry.split("=", 1)[0].strip() for entry in units.split(";") if "=" in entry]
+def study_json(md: dict[str, str]) -> dict | None:
+    try:
+        doc = json.loads(md.get("grouser.json", ""))
+    except ValueError:
+        return None
+    return doc if isinstance(doc, dict) else None
+
+
+def float_columns_from_json(md: dict[str, str]) -> tuple[list[str], list[str]]:
+    """(parameter columns, output columns) listed in grouser.json."""
+    doc = study_json(md) or {}
+    params = [p["column"] for p in doc.get("parameters", {}).values() if isinstance(p, dict) and "column" in p]
+    outputs = [o["column"] for o in doc.get("outputs", {}).values() if isinstance(o, dict) and "column" in o]
+    return params, outputs
 
 
 def expect_pl(path, probs, pdf_name, s: pl.Series, allowed, what):
@@ -160,12 +192,13 @@ def check_samples(path: Path, probs: Problems, pdf: pd.DataFrame, plf: pl.DataFr
     for name in numeric:
         expect_pl(path, probs, name, plf[name], {pl.Float64}, "Float64")
         expect_pd_float(path, probs, name, pdf[name])
-    listed = float_columns_from_units(md)
-    if listed and listed != numeric:
-        probs.add(path, f"float columns {numeric} do not match grouser.units {listed}")
-    n_params = len([e for e in md.get("grouser.base_values", "").split(";") if "=" in e])
-    outputs = numeric[n_params:] if n_params else []
-    if n_params and not outputs:
+    params, outputs = float_columns_from_json(md)
+    if sorted(params + outputs) != sorted(numeric):
+        probs.add(path, f"float columns {numeric} do not match grouser.json's columns {params + outputs}")
+    if numeric[len(params):] and sorted(numeric[len(params):]) != sorted(outputs):
+        probs.add(path, f"the columns after the parameters {numeric[len(params):]} are not the outputs {outputs}")
+    outputs = [c for c in outputs if c in cols]
+    if params and not outputs:
         probs.add(path, "no output columns after the parameter columns")
     n = plf.height
     if plf["sample"].dtype.is_integer() and plf["sample"].to_list() != list(range(n)):

@@ -91,14 +91,14 @@ def main():
                 failures.append(f"{label}: grouser {ours!r} vs SALib {theirs!r} (|diff| {err:.3e})")
 
         for i, p in enumerate(problem["names"]):
-            s1 = g.query("parameter == @p and index == 'S1' and method == 'saltelli-2010'")["estimate"].item()
-            st = g.query("parameter == @p and index == 'ST' and method == 'jansen-1999'")["estimate"].item()
+            s1 = g.query("parameter == @p and measure == 'S1' and method == 'saltelli-2010'")["estimate"].item()
+            st = g.query("parameter == @p and measure == 'ST' and method == 'jansen-1999'")["estimate"].item()
             check(f"S1[{p}]", s1, si["S1"][i])
             check(f"ST[{p}]", st, si["ST"][i])
         for i in range(3):
             for j in range(i + 1, 3):
                 pair = f"x{i + 1}:x{j + 1}"
-                s2 = g.query("parameter == @pair and index == 'S2'")["estimate"].item()
+                s2 = g.query("parameter == @pair and measure == 'S2'")["estimate"].item()
                 check(f"S2[{pair}]", s2, si["S2"][i][j])
         if failures:
             print("grouser and SALib disagree:\n  " + "\n  ".join(failures))

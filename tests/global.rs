@@ -58,7 +58,7 @@ fn run(dir: &Path, study: &str, extra: &[&str]) -> std::process::Output {
     out
 }
 
-/// (parameter, index, method, estimate, ci_low, ci_high, n_used)
+/// (parameter, measure, method, estimate, ci_low, ci_high, n_used)
 type Row = (String, String, String, f64, Option<f64>, Option<f64>, u64);
 
 fn tidy(path: &Path) -> Vec<Row> {
@@ -80,7 +80,7 @@ fn tidy(path: &Path) -> Vec<Row> {
             .iter()
             .collect::<Vec<_>>()
     };
-    let (p, i, m) = (s("parameter"), s("index"), s("method"));
+    let (p, i, m) = (s("parameter"), s("measure"), s("method"));
     let (e, lo, hi) = (f("estimate"), f("ci_low"), f("ci_high"));
     let n: Vec<u64> = df
         .column("n_used")
@@ -105,6 +105,20 @@ fn tidy(path: &Path) -> Vec<Row> {
         .collect()
 }
 
+/// Each (parameter, measure) appears once in a one-output table, so that
+/// `pivot(on="output", index="parameter", values="estimate")` works for every measure.
+fn assert_one_estimate_per_measure(rows: &[Row], table: &str) {
+    let mut keys: Vec<(&str, &str)> = rows.iter().map(|r| (r.0.as_str(), r.1.as_str())).collect();
+    let n = keys.len();
+    keys.sort();
+    keys.dedup();
+    assert_eq!(
+        keys.len(),
+        n,
+        "{table}: a (parameter, measure) pair appears twice"
+    );
+}
+
 fn find<'a>(rows: &'a [Row], p: &str, i: &str, m: &str) -> &'a Row {
     rows.iter()
         .find(|r| r.0 == p && r.1 == i && r.2 == m)
@@ -123,10 +137,11 @@ fn ishigami_sobol_indices_match_exact_values_and_lie_in_their_intervals() {
         &[],
     );
     let rows = tidy(&t.0.join("out/sobol.parquet"));
+    assert_one_estimate_per_measure(&rows, "sobol.parquet");
     for (k, p) in ["x1", "x2", "x3"].iter().enumerate() {
         for (idx, m, exact) in [
             ("S1", "saltelli-2010", S1[k]),
-            ("S1", "janon-2014", S1[k]),
+            ("S1_janon", "janon-2014", S1[k]),
             ("ST", "jansen-1999", ST[k]),
         ] {
             let r = find(&rows, p, idx, m);
@@ -148,6 +163,7 @@ fn ishigami_sobol_indices_match_exact_values_and_lie_in_their_intervals() {
     assert!(s13.4.unwrap() <= S13 && S13 <= s13.5.unwrap());
     // DGSM from exact gradients on the A and B rows, within 2 %
     let d = tidy(&t.0.join("out/dgsm.parquet"));
+    assert_one_estimate_per_measure(&d, "dgsm.parquet");
     for (k, p) in ["x1", "x2", "x3"].iter().enumerate() {
         let r = find(&d, p, "nu", "sobol-kucherenko-2009");
         assert!(
@@ -231,7 +247,11 @@ fn pce_gives_ishigami_indices_from_1500_runs() {
     }
     let loo = find(&rows, "", "loo_error", "blatman-sudret-2010");
     assert!(loo.3 < 1e-3, "LOO error {}", loo.3);
-    assert!(t.0.join("out/regression.parquet").exists());
+    assert_one_estimate_per_measure(&rows, "pce.parquet");
+    let reg = tidy(&t.0.join("out/regression.parquet"));
+    assert_one_estimate_per_measure(&reg, "regression.parquet");
+    assert!(find(&reg, "", "R2", "src").3 > 0.0);
+    assert!(find(&reg, "", "R2_rank", "srrc").3 > 0.0);
 }
 
 #[test]

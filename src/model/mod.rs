@@ -142,6 +142,11 @@ pub trait Model: Send + Sync {
     fn describe_options(&self) -> String {
         String::new()
     }
+    /// The model options in force as (name, value) pairs, for the JSON metadata. Values
+    /// that parse as integers, numbers or booleans are written as such.
+    fn options(&self) -> Vec<(&'static str, String)> {
+        Vec::new()
+    }
 }
 
 /// Seed a vector of duals with derivative direction `k`.

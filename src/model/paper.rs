@@ -563,6 +563,23 @@ impl Model for PaperModel {
             o.grouser_angle
         )
     }
+
+    fn options(&self) -> Vec<(&'static str, String)> {
+        let o = &self.options;
+        vec![
+            ("projection", format!("{:?}", o.projection)),
+            ("shear_displacement", format!("{:?}", o.shear_displacement)),
+            ("grouser_cohesion", o.grouser_cohesion.to_string()),
+            ("grouser_count", format!("{:?}", o.grouser_count)),
+            ("wheels", o.wheels.to_string()),
+            ("weight_normal", o.weights.normal.to_string()),
+            ("weight_shear", o.weights.shear.to_string()),
+            ("weight_grouser", o.weights.grouser.to_string()),
+            ("time", o.time.to_string()),
+            ("nodes", o.nodes.to_string()),
+            ("grouser_angle", o.grouser_angle.to_string()),
+        ]
+    }
 }
 
 // ---------------------------------------------------------------------------------------

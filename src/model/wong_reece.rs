@@ -766,6 +766,19 @@ impl Model for WongReeceModel {
             o.max_entry_angle
         )
     }
+
+    fn options(&self) -> Vec<(&'static str, String)> {
+        let o = &self.options;
+        vec![
+            ("form", o.form.tag().to_string()),
+            ("slip", format!("{:?}", o.slip)),
+            ("sinkage", format!("{:?}", o.sinkage)),
+            ("grouser_thrust", o.grouser_thrust.to_string()),
+            ("sidewall", format!("{:?}", o.sidewall)),
+            ("nodes", o.nodes.to_string()),
+            ("max_entry_angle", o.max_entry_angle.to_string()),
+        ]
+    }
 }
 
 impl WongReeceModel {

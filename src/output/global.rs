@@ -1,6 +1,6 @@
 //! Global-analysis tables: tidy long-format Parquet files (`sobol.parquet`,
 //! `morris.parquet`, `regression.parquet`, `dgsm.parquet`, `pce.parquet`, `active.parquet`
-//! with columns output, parameter, index, estimate, ci_low, ci_high, n_used, method),
+//! with columns output, parameter, measure, estimate, ci_low, ci_high, n_used, method),
 //! `convergence.parquet`, `rankings.parquet` and `agreement.parquet`; reading a samples file
 //! back into the runner's plain columns; and the terminal ranking table.
 
@@ -54,7 +54,7 @@ fn tidy_frame(rows: &[Tidy]) -> io::Result<DataFrame> {
             rows.iter().map(|r| r.parameter.clone()).collect::<Vec<_>>(),
         ),
         Column::new(
-            "index".into(),
+            "measure".into(),
             rows.iter().map(|r| r.index.clone()).collect::<Vec<_>>(),
         ),
         Column::new(
@@ -131,7 +131,7 @@ pub fn write_global(
                     c.iter().map(|r| r.parameter.clone()).collect::<Vec<_>>(),
                 ),
                 Column::new(
-                    "index".into(),
+                    "measure".into(),
                     c.iter().map(|r| r.index.clone()).collect::<Vec<_>>(),
                 ),
                 Column::new(

@@ -13,6 +13,7 @@ pub mod checkpoint;
 pub mod files;
 pub mod global;
 pub mod lock;
+pub mod table;
 pub mod tables;
 
 use crate::model::Model;
@@ -37,63 +38,152 @@ fn pl(e: PolarsError) -> io::Error {
     io::Error::other(e.to_string())
 }
 
-/// Key-value metadata for a study's files. The study text goes into one file per run
-/// (`with_text`: samples.parquet, or local.parquet / design.parquet where there is no
-/// samples file); every file carries the study hash.
-pub fn study_metadata(study: &Study, model: &dyn Model, rows: u64) -> Vec<(String, String)> {
-    let mut md = study_metadata_with_text(study, model, rows);
-    md.retain(|(k, _)| k != "grouser.study_text");
-    md
+/// The JSON document of a study's metadata (key `grouser.json`, and inside
+/// `PANDAS_ATTRS` so that pandas puts it in `DataFrame.attrs["grouser"]`): the study file
+/// as JSON, the model and its options, the design, and a map from each parameter and
+/// output key to its column name and unit (`h_g` -> `h_g_m`, `m`). See docs/output.md.
+pub fn study_json(study: &Study, model: &dyn Model, rows: u64) -> serde_json::Value {
+    use serde_json::{Map, Value, json};
+    let num = |v: f64| serde_json::Number::from_f64(v).map_or(Value::Null, Value::Number);
+    let file: Value = toml::from_str(&study.text).unwrap_or(Value::Null);
+    let mut params = Map::new();
+    for (i, p) in study.registry.specs.iter().enumerate() {
+        let mut e = Map::new();
+        e.insert("column".into(), p.column().into());
+        e.insert("unit".into(), p.unit.into());
+        e.insert("symbol".into(), p.symbol.into());
+        e.insert("name".into(), p.name.into());
+        e.insert("base".into(), num(study.base.values[i]));
+        let role = if let Some(inp) = study.inputs.iter().find(|x| x.param == i) {
+            e.insert("distribution".into(), distribution_json(&inp.dist));
+            "varied"
+        } else if let Some(d) = study.derived.iter().find(|d| d.param == i) {
+            e.insert("expression".into(), d.expr.clone().into());
+            "derived"
+        } else {
+            "fixed"
+        };
+        e.insert("role".into(), role.into());
+        params.insert(p.key.into(), Value::Object(e));
+    }
+    let mut outputs = Map::new();
+    for &k in &study.outputs {
+        let o = model.outputs()[k];
+        outputs.insert(
+            o.key.into(),
+            json!({"column": o.column(), "unit": o.unit, "description": o.description}),
+        );
+    }
+    let mut options = Map::new();
+    for (k, v) in model.options() {
+        let val = if let Ok(b) = v.parse::<bool>() {
+            Value::Bool(b)
+        } else if let Ok(i) = v.parse::<i64>() {
+            Value::from(i)
+        } else if let Ok(x) = v.parse::<f64>() {
+            num(x)
+        } else {
+            Value::String(v)
+        };
+        options.insert(k.into(), val);
+    }
+    let mut design = file
+        .get("design")
+        .and_then(Value::as_object)
+        .cloned()
+        .unwrap_or_default();
+    design.insert("kind".into(), study.design.kind().into());
+    design.insert("rows".into(), rows.into());
+    json!({
+        "format": "grouser-metadata-1",
+        "grouser_version": VERSION,
+        "study": {
+            "name": study.name,
+            "description": study.description,
+            "hash": study.hash,
+            "seed": study.seed,
+            "file": file,
+        },
+        "model": {"name": model.name(), "options": options, "description": model.describe_options()},
+        "design": design,
+        "varied": study.inputs.iter().map(|i| study.registry.specs[i.param].key).collect::<Vec<_>>(),
+        "kept_outputs": study.outputs.iter().map(|&k| model.outputs()[k].key).collect::<Vec<_>>(),
+        "parameters": params,
+        "outputs": outputs,
+    })
 }
 
-/// `study_metadata` plus the study text (`grouser.study_text`).
+/// A distribution as JSON, with the study file's spelling of its fields.
+fn distribution_json(d: &crate::sampling::distributions::Distribution) -> serde_json::Value {
+    use crate::sampling::distributions::Distribution as D;
+    use serde_json::json;
+    let f = |v: f64| serde_json::Number::from_f64(v).map_or(serde_json::Value::Null, Into::into);
+    match *d {
+        D::Constant { value } => json!({"dist": "constant", "value": f(value)}),
+        D::Uniform { low, high } => json!({"dist": "uniform", "low": f(low), "high": f(high)}),
+        D::Normal { mean, sd } => json!({"dist": "normal", "mean": f(mean), "sd": f(sd)}),
+        D::TruncatedNormal {
+            mean,
+            sd,
+            low,
+            high,
+        } => {
+            json!({"dist": "truncated-normal", "mean": f(mean), "sd": f(sd), "low": f(low), "high": f(high)})
+        }
+        D::LogNormal { mu, sigma } => json!({"dist": "lognormal", "mu": f(mu), "sigma": f(sigma)}),
+        D::Triangular { low, mode, high } => {
+            json!({"dist": "triangular", "low": f(low), "mode": f(mode), "high": f(high)})
+        }
+        D::DiscreteUniform { low, high } => {
+            json!({"dist": "discrete-uniform", "low": low, "high": high})
+        }
+    }
+}
+
+/// Key-value metadata for a study's files: a few flat keys for quick looks
+/// (`grouser.version`, `grouser.study_name`, `grouser.study_hash`, `grouser.seed`,
+/// `grouser.model`, `grouser.rows`), the whole description as JSON under `grouser.json`,
+/// and the same JSON as `PANDAS_ATTRS` = `{"grouser": ...}`, which pandas (>= 2.1) reads
+/// into `DataFrame.attrs`. The study itself (its text, and as JSON under `study.file`) goes
+/// into one file per run (`study_metadata_with_text`: samples.parquet, or local.parquet /
+/// design.parquet where there is no samples file); every file carries the study hash.
+pub fn study_metadata(study: &Study, model: &dyn Model, rows: u64) -> Vec<(String, String)> {
+    metadata(study, model, rows, false)
+}
+
+/// `study_metadata` plus the study text (`grouser.study_text`, and `study.file` in the JSON).
 pub fn study_metadata_with_text(
     study: &Study,
     model: &dyn Model,
     rows: u64,
 ) -> Vec<(String, String)> {
-    let units: Vec<String> = study
-        .registry
-        .specs
-        .iter()
-        .map(|p| format!("{}={}", p.column(), p.unit))
-        .chain(study.outputs.iter().map(|&k| {
-            let o = model.outputs()[k];
-            format!("{}={}", o.column(), o.unit)
-        }))
-        .collect();
-    let base: Vec<String> = study
-        .registry
-        .specs
-        .iter()
-        .zip(&study.base.values)
-        .map(|(p, v)| format!("{}={v:e}", p.key))
-        .collect();
-    let inputs: Vec<String> = study
-        .inputs
-        .iter()
-        .map(|i| format!("{}={:?}", study.registry.specs[i.param].key, i.dist))
-        .collect();
-    let derived: Vec<String> = study
-        .derived
-        .iter()
-        .map(|d| format!("{}={}", study.registry.specs[d.param].key, d.expr))
-        .collect();
-    vec![
+    metadata(study, model, rows, true)
+}
+
+fn metadata(study: &Study, model: &dyn Model, rows: u64, text: bool) -> Vec<(String, String)> {
+    let mut doc = study_json(study, model, rows);
+    if !text {
+        if let Some(s) = doc.get_mut("study").and_then(|s| s.as_object_mut()) {
+            s.remove("file");
+        }
+    }
+    let attrs = serde_json::json!({ "grouser": &doc });
+    let mut md = vec![
         ("grouser.version".into(), VERSION.into()),
         ("grouser.study_name".into(), study.name.clone()),
         ("grouser.study_hash".into(), study.hash.clone()),
-        ("grouser.study_text".into(), study.text.clone()),
+    ];
+    if text {
+        md.push(("grouser.study_text".into(), study.text.clone()));
+    }
+    md.extend([
         ("grouser.seed".into(), study.seed.to_string()),
         ("grouser.model".into(), model.name().into()),
-        ("grouser.model_options".into(), model.describe_options()),
-        ("grouser.design".into(), format!("{:?}", study.design)),
         ("grouser.rows".into(), rows.to_string()),
-        ("grouser.inputs".into(), inputs.join("; ")),
-        ("grouser.derived".into(), derived.join("; ")),
-        ("grouser.base_values".into(), base.join("; ")),
-        ("grouser.units".into(), units.join("; ")),
-    ]
+        ("grouser.json".into(), doc.to_string()),
+        ("PANDAS_ATTRS".into(), attrs.to_string()),
+    ]);
+    md
 }
 
 /// Write `df` to `path` atomically (zstd): a temporary file, fsync, rename, fsync of the
@@ -104,6 +194,40 @@ pub fn write_atomic(
     metadata: Option<Vec<(String, String)>>,
 ) -> io::Result<()> {
     write_atomic_with(path, df, metadata, ParquetCompression::Zstd(None))
+}
+
+/// The writer's key-value metadata for a frame of `schema`: `md`, preceded by the
+/// `ARROW:schema` entry polars would write, rebuilt to carry `md` as the Arrow schema's own
+/// metadata. pyarrow takes a Parquet file's schema metadata from that entry only, so
+/// without this `pyarrow.parquet.read_schema(f).metadata` and pandas' `DataFrame.attrs`
+/// would not see grouser's keys (polars reads both forms).
+fn with_arrow_schema(schema: &Schema, md: Vec<(String, String)>) -> io::Result<KeyValueMetadata> {
+    use base64::Engine as _;
+    let b64 = base64::engine::general_purpose::STANDARD;
+    let bad =
+        |e: String| io::Error::other(format!("cannot attach metadata to the Arrow schema: {e}"));
+    let arrow = schema.to_arrow(CompatLevel::newest());
+    let kv = polars_parquet::write::schema_to_metadata_key(&arrow);
+    let bytes = b64
+        .decode(kv.value.unwrap_or_default())
+        .map_err(|e| bad(e.to_string()))?;
+    // Legacy IPC framing: 0xFFFFFFFF, a little-endian u32 length, the message.
+    let msg = bytes.get(8..).ok_or_else(|| bad("short schema".into()))?;
+    let (s, ipc, _) =
+        polars_arrow::io::ipc::read::deserialize_schema(msg).map_err(|e| bad(e.to_string()))?;
+    let meta: polars_arrow::datatypes::Metadata = md
+        .iter()
+        .map(|(k, v)| (k.as_str().into(), v.as_str().into()))
+        .collect();
+    let ser = polars_arrow::io::ipc::write::schema_to_bytes(&s, &ipc.fields, Some(&meta));
+    let mut framed = Vec::with_capacity(ser.len() + 8);
+    framed.extend_from_slice(&[255u8, 255, 255, 255]);
+    framed.extend_from_slice(&(ser.len() as u32).to_le_bytes());
+    framed.extend_from_slice(&ser);
+    let mut all = Vec::with_capacity(md.len() + 1);
+    all.push((kv.key, b64.encode(&framed)));
+    all.extend(md);
+    Ok(KeyValueMetadata::from_static(all))
 }
 
 fn write_atomic_with(
@@ -124,10 +248,14 @@ fn write_parquet_temp(
     metadata: Option<Vec<(String, String)>>,
     compression: ParquetCompression,
 ) -> io::Result<TempFile> {
+    let kv = match metadata {
+        Some(md) => Some(with_arrow_schema(df.schema(), md)?),
+        None => None,
+    };
     let mut tmp = TempFile::create(path)?;
     let r = ParquetWriter::new(&mut tmp)
         .with_compression(compression)
-        .with_key_value_metadata(metadata.map(KeyValueMetadata::from_static))
+        .with_key_value_metadata(kv)
         .with_row_group_size(Some(ROW_GROUP))
         .set_parallel(false)
         .finish(df);
@@ -135,6 +263,12 @@ fn write_parquet_temp(
         Ok(_) => Ok(tmp),
         Err(e) => Err(tmp.write_error(e)),
     }
+}
+
+/// Write `bytes` to `path` atomically (`files::write_bytes_atomic`: a unique temporary
+/// file, fsync, rename).
+pub fn write_file_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
+    files::write_bytes_atomic(path, bytes).map(|_| ())
 }
 
 /// Read a Parquet file into a frame.
@@ -413,7 +547,10 @@ fn stream_chunks<'t>(
             *writer = Some(
                 ParquetWriter::new(sink.take().expect("one writer per file"))
                     .with_compression(ParquetCompression::Zstd(None))
-                    .with_key_value_metadata(Some(KeyValueMetadata::from_static(metadata.clone())))
+                    .with_key_value_metadata(Some(with_arrow_schema(
+                        df.schema(),
+                        metadata.clone(),
+                    )?))
                     .set_parallel(false)
                     .batched(df.schema())?,
             );

@@ -21,6 +21,12 @@ pub struct Evaluated {
 }
 
 /// One estimate in tidy long format: easy to pivot in polars and pandas.
+///
+/// Within one table, (output, parameter, index) is unique: each index has one preferred
+/// estimate, and an alternative estimator of the same quantity gets an index name of its
+/// own (`S1_janon` beside `S1`, `R2_rank` beside `R2`), so that a pivot on `output` with
+/// `parameter` as the row key never meets two values. The column is written as `measure`
+/// (`index` would collide with pandas' `DataFrame.index`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Tidy {
     pub output: String,
@@ -252,8 +258,14 @@ pub fn analyze(
                     for (i, p) in names.iter().enumerate() {
                         res.sobol
                             .push(tidy(o, p, "S1", &r.s1[i], r.n_used, "saltelli-2010"));
-                        res.sobol
-                            .push(tidy(o, p, "S1", &r.s1_janon[i], r.n_used, "janon-2014"));
+                        res.sobol.push(tidy(
+                            o,
+                            p,
+                            "S1_janon",
+                            &r.s1_janon[i],
+                            r.n_used,
+                            "janon-2014",
+                        ));
                         res.sobol
                             .push(tidy(o, p, "ST", &r.st[i], r.n_used, "jansen-1999"));
                     }
@@ -406,7 +418,7 @@ pub fn analyze(
                     res.regression
                         .push(plain(o, "", "R2", s.r2, used.len(), "src"));
                     res.regression
-                        .push(plain(o, "", "R2", sr.r2, used.len(), "srrc"));
+                        .push(plain(o, "", "R2_rank", sr.r2, used.len(), "srrc"));
                 }
                 _ => res.warnings.push(format!(
                     "output {o}: regression not computed (degenerate inputs)"
