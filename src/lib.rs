@@ -10,6 +10,7 @@ pub mod analysis;
 pub mod model;
 pub mod output;
 pub mod params;
+pub mod report;
 pub mod runner;
 pub mod sampling;
 pub mod study;

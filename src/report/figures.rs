@@ -1,0 +1,873 @@
+//! The report's figures, each drawn from the tidy tables of a run directory: Sobol' bars,
+//! local tornado, local-versus-global rank scatter, convergence, the paper's sweeps and the
+//! calibration. Every function takes tables and returns chart descriptions; none computes
+//! an analysis (the run did that).
+
+use super::plot::{Axis, Chart, Legend, Mark, Panel, Ticks, fmt_num};
+use super::{Figure, RunMeta};
+use crate::output::table::Table;
+use std::collections::BTreeMap;
+
+const W: u32 = 900;
+const H: u32 = 460;
+
+fn figure(id: String, section: &'static str, chart: Chart, caption: String) -> Figure {
+    let mut axis_labels = Vec::new();
+    for p in &chart.panels {
+        for l in [&p.x.label, &p.y.label] {
+            if !axis_labels.contains(l) {
+                axis_labels.push(l.clone());
+            }
+        }
+    }
+    Figure {
+        id,
+        section,
+        title: chart.title.clone(),
+        axis_labels,
+        caption,
+        chart,
+        svg: String::new(),
+    }
+}
+
+/// Distinct values of a string column, in order of first appearance.
+fn distinct<'a>(t: &'a Table, col: &str, keep: impl Fn(usize) -> bool) -> Vec<&'a str> {
+    let mut out: Vec<&str> = Vec::new();
+    if let Some(v) = t.strs(col) {
+        for (i, s) in v.iter().enumerate() {
+            let s = s.as_deref().unwrap_or("");
+            if keep(i) && !out.contains(&s) {
+                out.push(s);
+            }
+        }
+    }
+    out
+}
+
+/// (estimate, ci_low, ci_high, n_used) of one tidy row.
+type Est = (f64, Option<f64>, Option<f64>, Option<f64>);
+
+/// Rows of a tidy table for one output and measure: parameter -> estimate.
+fn tidy_rows(t: &Table, output: &str, measure: &str) -> BTreeMap<String, Est> {
+    let mut m = BTreeMap::new();
+    for i in 0..t.rows {
+        if t.str_at("output", i) == output && t.str_at("measure", i) == measure {
+            m.insert(
+                t.str_at("parameter", i).to_string(),
+                (
+                    t.num_at("estimate", i).unwrap_or(f64::NAN),
+                    t.num_at("ci_low", i),
+                    t.num_at("ci_high", i),
+                    t.num_at("n_used", i),
+                ),
+            );
+        }
+    }
+    m
+}
+
+/// Sobol' S1 and ST bars with their confidence intervals, one figure per output, parameters
+/// ordered by ST.
+pub fn sobol_bars(sobol: &Table, meta: &RunMeta) -> Vec<Figure> {
+    let mut figs = Vec::new();
+    for out in distinct(sobol, "output", |_| true) {
+        let s1 = tidy_rows(sobol, out, "S1");
+        let st = tidy_rows(sobol, out, "ST");
+        if st.is_empty() && s1.is_empty() {
+            continue;
+        }
+        let mut params: Vec<&String> = st.keys().chain(s1.keys()).collect();
+        params.sort();
+        params.dedup();
+        let val = |m: &BTreeMap<String, Est>, p: &str| m.get(p).map(|r| r.0).unwrap_or(f64::NAN);
+        params.sort_by(|a, b| {
+            val(&st, b)
+                .total_cmp(&val(&st, a))
+                .then(val(&s1, b).total_cmp(&val(&s1, a)))
+                .then(a.cmp(b))
+        });
+        let mut marks = Vec::new();
+        let mut ys = vec![0.0];
+        for (series, (name, rows, off)) in [("S1", &s1, -0.2), ("ST", &st, 0.2)].iter().enumerate()
+        {
+            let mut first = true;
+            for (i, p) in params.iter().enumerate() {
+                let Some(&(e, lo, hi, _)) = rows.get(p.as_str()) else {
+                    continue;
+                };
+                let x = i as f64 + off;
+                marks.push(Mark::Rect {
+                    from: (x - 0.18, 0.0),
+                    to: (x + 0.18, e),
+                    color: series,
+                    label: first.then(|| name.to_string()),
+                });
+                first = false;
+                ys.push(e);
+                if let (Some(lo), Some(hi)) = (lo, hi) {
+                    marks.push(Mark::Whisker {
+                        vertical: true,
+                        at: x,
+                        lo,
+                        hi,
+                    });
+                    ys.extend([lo, hi]);
+                }
+            }
+        }
+        let n = st.values().chain(s1.values()).find_map(|r| r.3);
+        let title = format!("Sobol' indices of {}", meta.output_label(out));
+        let chart = Chart {
+            title: title.clone(),
+            panels: vec![Panel {
+                title: String::new(),
+                x: Axis::categories(
+                    "parameter",
+                    params.iter().map(|p| meta.param_label(p)).collect(),
+                ),
+                y: Axis::numeric(
+                    &format!("share of the variance of {out}"),
+                    ys.iter().copied(),
+                    &[0.0],
+                ),
+                marks,
+                legend: Legend::UpperRight,
+            }],
+            width: W,
+            height: H,
+        };
+        let caption = format!(
+            "First-order (S1, Saltelli 2010) and total (ST, Jansen 1999) Sobol' indices of {out} with their {} bootstrap confidence intervals{}, parameters ordered by ST. ST − S1 is the share of variance from interactions.",
+            "95 %",
+            n.map(|n| format!(" from N = {} base rows", n as u64))
+                .unwrap_or_default()
+        );
+        figs.push(figure(
+            format!("sobol-{}", slug(out)),
+            "Global sensitivity",
+            chart,
+            caption,
+        ));
+    }
+    figs
+}
+
+/// A horizontal bar panel sorted by |value| (largest at the top), with optional ± spread.
+fn tornado_panel(title: &str, label: &str, rows: &[(String, f64, Option<f64>)]) -> Panel {
+    let mut rows: Vec<&(String, f64, Option<f64>)> =
+        rows.iter().filter(|r| r.1.is_finite()).collect();
+    rows.sort_by(|a, b| a.1.abs().total_cmp(&b.1.abs()).then(b.0.cmp(&a.0)));
+    let mut marks = Vec::new();
+    let mut xs = vec![0.0];
+    for (i, (_, v, sd)) in rows.iter().enumerate() {
+        let y = i as f64;
+        marks.push(Mark::Rect {
+            from: (0.0, y - 0.35),
+            to: (*v, y + 0.35),
+            color: if *v >= 0.0 { 0 } else { 1 },
+            label: None,
+        });
+        xs.push(*v);
+        if let Some(sd) = sd.filter(|s| s.is_finite() && *s > 0.0) {
+            marks.push(Mark::Whisker {
+                vertical: false,
+                at: y,
+                lo: v - sd,
+                hi: v + sd,
+            });
+            xs.extend([v - sd, v + sd]);
+        }
+    }
+    Panel {
+        title: title.into(),
+        x: Axis::numeric(label, xs, &[0.0]),
+        y: Axis::categories("parameter", rows.iter().map(|r| r.0.clone()).collect()),
+        marks,
+        legend: Legend::UpperRight,
+    }
+}
+
+/// Local sensitivities at the base point as tornado charts: elasticities and uncertainty
+/// contributions |∂f/∂x|·σ, with the spread of the paper's Eq. 17 loop as error bars.
+pub fn tornado(local: &Table, meta: &RunMeta) -> Vec<Figure> {
+    let mut figs = Vec::new();
+    let outputs: Vec<&str> = distinct(local, "output", |_| true)
+        .into_iter()
+        .filter(|o| meta.is_kept(o))
+        .collect();
+    for out in outputs {
+        let mut el = Vec::new();
+        let mut uc = Vec::new();
+        let mut any_eq17 = false;
+        for i in (0..local.rows).filter(|&i| local.str_at("output", i) == out) {
+            let p = meta.param_label(local.str_at("parameter", i));
+            let (x, f) = (local.num_at("x", i), local.num_at("f", i));
+            let sd = local.num_at("eq17_sd", i);
+            any_eq17 |= sd.is_some();
+            if let Some(e) = local.num_at("elasticity", i).filter(|e| *e != 0.0) {
+                let sd_el = match (sd, x, f) {
+                    (Some(sd), Some(x), Some(f)) if f != 0.0 => Some(sd * (x / f).abs()),
+                    _ => None,
+                };
+                el.push((p.clone(), e, sd_el));
+            }
+            if let Some(u) = local
+                .num_at("uncertainty_contribution", i)
+                .filter(|u| *u != 0.0)
+            {
+                let sd_u = sd.zip(local.num_at("sigma", i)).map(|(a, s)| a * s);
+                uc.push((p, u, sd_u));
+            }
+        }
+        if el.is_empty() && uc.is_empty() {
+            continue;
+        }
+        let mut panels = vec![tornado_panel(
+            "elasticity",
+            &format!("elasticity (∂{out}/∂x)·(x/{out})"),
+            &el,
+        )];
+        if !uc.is_empty() {
+            panels.push(tornado_panel(
+                "uncertainty contribution",
+                &format!("|∂{out}/∂x|·σ_x ({})", meta.output_unit(out)),
+                &uc,
+            ));
+        }
+        let n_rows = el.len().max(uc.len());
+        let chart = Chart {
+            title: format!(
+                "Local sensitivity of {} at the base point",
+                meta.output_label(out)
+            ),
+            panels,
+            width: W,
+            height: (140 + 22 * n_rows as u32).max(H),
+        };
+        let caption = format!(
+            "Elasticities and uncertainty contributions |∂{out}/∂x|·σ_x (the output's spread if x alone varied by its stated uncertainty σ_x) at the base point, largest at the top; orange bars are negative. {}",
+            if any_eq17 {
+                "Error bars: ± one standard deviation of the derivative over the paper's Eq. 17 step-size loop."
+            } else {
+                "No Eq. 17 loop was run for this output, so there are no error bars."
+            }
+        );
+        figs.push(figure(
+            format!("tornado-{}", slug(out)),
+            "Local sensitivity",
+            chart,
+            caption,
+        ));
+    }
+    figs
+}
+
+/// Local-versus-global rank scatter per output, with Spearman's ρ and Kendall's τ-b from
+/// `agreement.parquet`.
+pub fn rank_scatter(rankings: &Table, agreement: Option<&Table>, meta: &RunMeta) -> Vec<Figure> {
+    let mut figs = Vec::new();
+    for out in distinct(rankings, "output", |_| true) {
+        let ranks = |measure: &str| -> BTreeMap<String, f64> {
+            (0..rankings.rows)
+                .filter(|&i| {
+                    rankings.str_at("output", i) == out && rankings.str_at("measure", i) == measure
+                })
+                .filter_map(|i| {
+                    Some((
+                        rankings.str_at("parameter", i).to_string(),
+                        rankings.num_at("rank", i)?,
+                    ))
+                })
+                .collect()
+        };
+        let (gname, global) = match ["ST", "mu_star"]
+            .iter()
+            .map(|m| (*m, ranks(m)))
+            .find(|(_, r)| !r.is_empty())
+        {
+            Some(g) => g,
+            None => continue,
+        };
+        let local: Vec<(&str, BTreeMap<String, f64>)> = ["uncertainty_contribution", "elasticity"]
+            .iter()
+            .map(|m| (*m, ranks(m)))
+            .filter(|(_, r)| !r.is_empty())
+            .collect();
+        if local.is_empty() {
+            continue;
+        }
+        let d = global.len();
+        let mut marks = vec![Mark::Line {
+            pts: vec![(0.5, 0.5), (d as f64 + 0.5, d as f64 + 0.5)],
+            color: 7,
+            dashed: true,
+            label: Some("same rank".into()),
+        }];
+        for (k, (m, r)) in local.iter().enumerate() {
+            let stat = agreement
+                .and_then(|a| {
+                    (0..a.rows)
+                        .find(|&i| {
+                            a.str_at("output", i) == out
+                                && a.str_at("measure_a", i) == *m
+                                && a.str_at("measure_b", i) == gname
+                        })
+                        .map(|i| {
+                            format!(
+                                ": Spearman {}, Kendall {}",
+                                a.num_at("spearman", i)
+                                    .map(|v| format!("{v:.2}"))
+                                    .unwrap_or("-".into()),
+                                a.num_at("kendall", i)
+                                    .map(|v| format!("{v:.2}"))
+                                    .unwrap_or("-".into())
+                            )
+                        })
+                })
+                .unwrap_or_default();
+            let pts: Vec<(f64, f64)> = global
+                .iter()
+                .filter_map(|(p, g)| Some((*r.get(p)?, *g)))
+                .collect();
+            marks.push(Mark::Points {
+                pts,
+                color: k,
+                filled: k == 0,
+                label: Some(format!("{}{stat}", m.replace('_', " "))),
+            });
+        }
+        // Parameter names next to the first local measure's points.
+        if let Some((_, r)) = local.first() {
+            for (p, g) in &global {
+                if let Some(x) = r.get(p) {
+                    marks.push(Mark::Label {
+                        at: (x + 0.12, g + 0.12),
+                        text: meta.param_label(p),
+                    });
+                }
+            }
+        }
+        let axis = |label: &str| Axis {
+            label: label.into(),
+            min: 0.5,
+            max: d as f64 + 0.8,
+            ticks: (1..=d).map(|k| k as f64).collect(),
+            kind: Ticks::Number,
+        };
+        let chart = Chart {
+            title: format!("Local versus global ranking of {}", meta.output_label(out)),
+            panels: vec![Panel {
+                title: String::new(),
+                x: axis("local rank (1 = most influential)"),
+                y: axis(&format!("global rank by {gname} (1 = most influential)")),
+                marks,
+                legend: Legend::LowerRight,
+            }],
+            width: W,
+            height: 560,
+        };
+        let caption = format!(
+            "Each point is a varied parameter: its rank by a local measure at the base point against its rank by {gname} over the whole distribution. Points on the dashed diagonal rank the same; Spearman's ρ and Kendall's τ-b measure the agreement."
+        );
+        figs.push(figure(
+            format!("ranks-{}", slug(out)),
+            "Local versus global",
+            chart,
+            caption,
+        ));
+    }
+    figs
+}
+
+/// Convergence per output: ST against N with its confidence band, and the largest CI
+/// half-width against the rule's threshold (10 % of the largest ST).
+pub fn convergence(conv: &Table, meta: &RunMeta) -> Vec<Figure> {
+    let rule = conv
+        .meta("grouser.convergence_rule")
+        .unwrap_or("")
+        .to_string();
+    let mut figs = Vec::new();
+    for out in distinct(conv, "output", |_| true) {
+        // parameter -> [(N, estimate, low, high)]
+        let mut series: BTreeMap<String, Vec<(f64, f64, f64, f64)>> = BTreeMap::new();
+        let mut converged: BTreeMap<u64, bool> = BTreeMap::new();
+        for i in 0..conv.rows {
+            if conv.str_at("output", i) != out || conv.str_at("measure", i) != "ST" {
+                continue;
+            }
+            let n = conv.num_at("n_base", i).unwrap_or(f64::NAN);
+            series
+                .entry(conv.str_at("parameter", i).to_string())
+                .or_default()
+                .push((
+                    n,
+                    conv.num_at("estimate", i).unwrap_or(f64::NAN),
+                    conv.num_at("ci_low", i).unwrap_or(f64::NAN),
+                    conv.num_at("ci_high", i).unwrap_or(f64::NAN),
+                ));
+            if let Some(c) = conv.bools("converged").and_then(|b| b[i]) {
+                converged.insert(n as u64, c);
+            }
+        }
+        if series.is_empty() {
+            continue;
+        }
+        for v in series.values_mut() {
+            v.sort_by(|a, b| a.0.total_cmp(&b.0));
+        }
+        // The parameters by final ST, at most eight (one colour each).
+        let mut params: Vec<&String> = series.keys().collect();
+        let last = |p: &String| series[p].last().map(|r| r.1).unwrap_or(f64::NAN);
+        params.sort_by(|a, b| last(b).total_cmp(&last(a)).then(a.cmp(b)));
+        let shown: Vec<&String> = params.iter().copied().take(8).collect();
+        let ns: Vec<f64> = {
+            let mut n: Vec<f64> = series.values().flatten().map(|r| r.0).collect();
+            n.sort_by(f64::total_cmp);
+            n.dedup();
+            n
+        };
+        let mut marks = Vec::new();
+        let mut ys = vec![0.0];
+        for (k, p) in shown.iter().enumerate() {
+            let s = &series[*p];
+            marks.push(Mark::Band {
+                x: s.iter().map(|r| r.0.log2()).collect(),
+                lo: s.iter().map(|r| r.2).collect(),
+                hi: s.iter().map(|r| r.3).collect(),
+                color: k,
+            });
+            ys.extend(s.iter().flat_map(|r| [r.1, r.2, r.3]));
+        }
+        for (k, p) in shown.iter().enumerate() {
+            let s = &series[*p];
+            marks.push(Mark::Line {
+                pts: s.iter().map(|r| (r.0.log2(), r.1)).collect(),
+                color: k,
+                dashed: false,
+                label: Some(meta.param_label(p)),
+            });
+        }
+        let left = Panel {
+            title: "ST with its confidence band".into(),
+            x: Axis::pow2("N (base rows)", &ns),
+            y: Axis::numeric(&format!("ST of {out}"), ys, &[0.0]),
+            marks,
+            legend: Legend::UpperRight,
+        };
+        // Largest half-width and the threshold at each N (over all parameters).
+        let mut hw = Vec::new();
+        let mut thr = Vec::new();
+        for &n in &ns {
+            let at: Vec<&(f64, f64, f64, f64)> =
+                series.values().flatten().filter(|r| r.0 == n).collect();
+            let max_hw = at
+                .iter()
+                .map(|r| (r.3 - r.2) / 2.0)
+                .fold(f64::NEG_INFINITY, f64::max);
+            let max_st = at.iter().map(|r| r.1).fold(0.0f64, f64::max);
+            hw.push((n.log2(), max_hw));
+            thr.push((n.log2(), 0.1 * max_st));
+        }
+        let ok: Vec<(f64, f64)> = hw
+            .iter()
+            .zip(&ns)
+            .filter(|(_, n)| converged.get(&(**n as u64)).copied().unwrap_or(false))
+            .map(|(p, _)| *p)
+            .collect();
+        let mut rmarks = vec![
+            Mark::Line {
+                pts: hw.clone(),
+                color: 0,
+                dashed: false,
+                label: Some("largest 95 % half-width of ST".into()),
+            },
+            Mark::Line {
+                pts: thr.clone(),
+                color: 1,
+                dashed: true,
+                label: Some("threshold: 10 % of the largest ST".into()),
+            },
+        ];
+        if !ok.is_empty() {
+            rmarks.push(Mark::Points {
+                pts: ok.clone(),
+                color: 2,
+                filled: true,
+                label: Some("rule met".into()),
+            });
+        }
+        let right = Panel {
+            title: "the convergence rule".into(),
+            x: Axis::pow2("N (base rows)", &ns),
+            y: Axis::numeric("half-width", hw.iter().chain(&thr).map(|p| p.1), &[0.0]),
+            marks: rmarks,
+            legend: Legend::UpperRight,
+        };
+        let verdict = match converged.iter().find(|(_, c)| **c) {
+            Some((n, _)) => format!("The rule is first met at N = {n}."),
+            None => format!(
+                "The rule is not met at any N up to {}: more base rows are needed.",
+                ns.last().map(|n| *n as u64).unwrap_or(0)
+            ),
+        };
+        let chart = Chart {
+            title: format!(
+                "Convergence of the Sobol' indices of {}",
+                meta.output_label(out)
+            ),
+            panels: vec![left, right],
+            width: W,
+            height: H,
+        };
+        let more = if params.len() > shown.len() {
+            format!(
+                " The {} parameters with the smallest ST are not drawn.",
+                params.len() - shown.len()
+            )
+        } else {
+            String::new()
+        };
+        figs.push(figure(
+            format!("convergence-{}", slug(out)),
+            "Convergence",
+            chart,
+            format!(
+                "Total indices of {out} on nested subsets of the Sobol' design (N base rows) with their 95 % bootstrap bands, and the rule: {rule}. {verdict}{more}"
+            ),
+        ));
+    }
+    figs
+}
+
+/// One entry of the paper's figure table (data/paper/figures.toml).
+#[derive(Debug, Clone, serde::Deserialize)]
+pub struct PaperFigure {
+    pub number: u32,
+    pub study: String,
+    pub outputs: Vec<String>,
+    pub caption: String,
+    #[serde(default)]
+    pub lines_of: Option<String>,
+    #[serde(default)]
+    pub reference_line: bool,
+}
+
+#[derive(serde::Deserialize)]
+struct PaperFigures {
+    figure: Vec<PaperFigure>,
+}
+
+/// The paper's figures, from the bundled table.
+pub fn paper_figures() -> Vec<PaperFigure> {
+    let text = include_str!("../../data/paper/figures.toml");
+    toml::from_str::<PaperFigures>(text)
+        .map(|f| f.figure)
+        .unwrap_or_default()
+}
+
+/// Line plots of a grid sweep (samples.parquet of a `grid` design): each kept output
+/// against the swept parameter, or, on a 2-D grid, against the second parameter with one
+/// line per level of the first. A sweep that reproduces one of the paper's figures draws
+/// the paper's outputs first, with the paper's caption.
+pub fn sweeps(samples: &Table, meta: &RunMeta) -> Vec<Figure> {
+    let varied = meta.varied();
+    if varied.is_empty() || varied.len() > 2 {
+        return Vec::new();
+    }
+    let ok: Vec<bool> = (0..samples.rows)
+        .map(|i| samples.str_at("status", i) == "ok")
+        .collect();
+    let n_failed = ok.iter().filter(|o| !**o).count();
+    let col = |key: &str| -> Vec<f64> {
+        samples
+            .nums(&meta.param_column(key))
+            .map(|v| v.iter().map(|x| x.unwrap_or(f64::NAN)).collect())
+            .unwrap_or_default()
+    };
+    let paper = paper_figures()
+        .into_iter()
+        .find(|f| f.study == meta.study_name());
+    let kept = meta.kept_outputs();
+    let mut order: Vec<String> = Vec::new();
+    if let Some(p) = &paper {
+        order.extend(p.outputs.iter().filter(|o| kept.contains(o)).cloned());
+    }
+    for o in &kept {
+        if !order.contains(o) {
+            order.push(o.clone());
+        }
+    }
+    let (xkey, lines_key) = match varied.as_slice() {
+        [a] => (a.clone(), None),
+        [a, b] => {
+            let lines = paper
+                .as_ref()
+                .and_then(|p| p.lines_of.clone())
+                .filter(|l| l == a || l == b)
+                .unwrap_or_else(|| a.clone());
+            let x = if &lines == a { b.clone() } else { a.clone() };
+            (x, Some(lines))
+        }
+        _ => return Vec::new(),
+    };
+    let xs = col(&xkey);
+    let levels = lines_key.as_ref().map(|k| col(k));
+    let xlabel = meta.param_axis_label(&xkey);
+    let base_x = meta.base_value(&xkey);
+    let panel_for = |out: &str| -> Option<Panel> {
+        let ocol = meta.output_column(out);
+        let y: Vec<f64> = samples
+            .nums(&ocol)?
+            .iter()
+            .zip(&ok)
+            .map(|(v, ok)| if *ok { v.unwrap_or(f64::NAN) } else { f64::NAN })
+            .collect();
+        let mut marks = Vec::new();
+        match &levels {
+            None => {
+                let mut pts: Vec<(f64, f64)> = xs.iter().copied().zip(y.iter().copied()).collect();
+                pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+                marks.push(Mark::Line {
+                    pts,
+                    color: 0,
+                    dashed: false,
+                    label: None,
+                });
+            }
+            Some(lv) => {
+                let mut distinct_lv: Vec<f64> =
+                    lv.iter().copied().filter(|v| v.is_finite()).collect();
+                distinct_lv.sort_by(f64::total_cmp);
+                distinct_lv.dedup();
+                let pick: Vec<f64> = if distinct_lv.len() <= 6 {
+                    distinct_lv.clone()
+                } else {
+                    (0..6)
+                        .map(|k| distinct_lv[k * (distinct_lv.len() - 1) / 5])
+                        .collect()
+                };
+                let lk = lines_key.as_deref().unwrap_or("");
+                for (c, level) in pick.iter().enumerate() {
+                    let mut pts: Vec<(f64, f64)> = (0..xs.len())
+                        .filter(|&i| lv[i] == *level)
+                        .map(|i| (xs[i], y[i]))
+                        .collect();
+                    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+                    marks.push(Mark::Line {
+                        pts,
+                        color: c,
+                        dashed: false,
+                        label: Some(format!("{} = {}", meta.param_label(lk), fmt_num(*level))),
+                    });
+                }
+            }
+        }
+        if let (Some(b), true) = (base_x, paper.as_ref().is_some_and(|p| p.reference_line)) {
+            marks.push(Mark::Rule {
+                vertical: true,
+                at: b,
+                label: Some(format!(
+                    "reference {} = {}",
+                    meta.param_label(&xkey),
+                    fmt_num(b)
+                )),
+            });
+        }
+        Some(Panel {
+            title: out.to_string(),
+            x: Axis::numeric(&xlabel, xs.iter().copied(), &[]),
+            y: Axis::numeric(&meta.output_label(out), y.iter().copied(), &[]),
+            marks,
+            legend: Legend::UpperRight,
+        })
+    };
+    let mut figs = Vec::new();
+    let failed_note = if n_failed > 0 {
+        format!(
+            " {n_failed} of {} grid points failed (outside the model's domain; see the `status` and `reason` columns) and are gaps in the curve.",
+            samples.rows
+        )
+    } else {
+        String::new()
+    };
+    if let Some(p) = &paper {
+        let panels: Vec<Panel> = p
+            .outputs
+            .iter()
+            .filter(|o| kept.contains(o))
+            .filter_map(|o| panel_for(o))
+            .collect();
+        if !panels.is_empty() {
+            let title = format!(
+                "Fig. {}: {} versus {}",
+                p.number,
+                p.outputs.join(" and "),
+                meta.param_label(&xkey)
+            );
+            let chart = Chart {
+                title,
+                panels,
+                width: W,
+                height: H,
+            };
+            figs.push(figure(
+                format!("paper-fig{}", p.number),
+                "The paper's figures",
+                chart,
+                format!(
+                    "Hopkins & Zhu (2023), Fig. {}: “{}” Redrawn by grouser from this run (study {}).{failed_note}",
+                    p.number,
+                    p.caption,
+                    meta.study_name()
+                ),
+            ));
+        }
+    }
+    for out in order
+        .iter()
+        .filter(|o| !paper.as_ref().is_some_and(|p| p.outputs.contains(o)))
+    {
+        if let Some(mut panel) = panel_for(out) {
+            panel.title = String::new();
+            let chart = Chart {
+                title: format!(
+                    "{} versus {}",
+                    meta.output_label(out),
+                    meta.param_label(&xkey)
+                ),
+                panels: vec![panel],
+                width: W,
+                height: H,
+            };
+            figs.push(figure(
+                format!("sweep-{}", slug(out)),
+                "Sweeps",
+                chart,
+                format!(
+                    "{} along the grid of study {}, every other parameter at its base value.{failed_note}",
+                    meta.output_label(out),
+                    meta.study_name()
+                ),
+            ));
+        }
+    }
+    figs
+}
+
+/// Calibration: measured drawbar pull against slip with the fitted model, held-out trials
+/// marked, and the residuals (`calibration-residuals.parquet`, with
+/// `calibration-curve.parquet` for the fitted curve when present).
+pub fn calibration(res: &Table, curve: Option<&Table>, meta: &RunMeta) -> Vec<Figure> {
+    let Some(slip) = res.nums("slip") else {
+        return Vec::new();
+    };
+    let mut figs = Vec::new();
+    let outputs = distinct(res, "output", |_| true);
+    for out in outputs {
+        let rows: Vec<usize> = (0..res.rows)
+            .filter(|&i| res.str_at("output", i) == out)
+            .collect();
+        let sets = distinct(res, "set", |i| res.str_at("output", i) == out);
+        let mut left = Vec::new();
+        let mut right = vec![Mark::Rule {
+            vertical: false,
+            at: 0.0,
+            label: None,
+        }];
+        let (mut ys, mut es, mut xs) = (Vec::new(), Vec::new(), Vec::new());
+        if let Some(c) = curve {
+            let pts: Vec<(f64, f64)> = (0..c.rows)
+                .filter(|&i| c.str_at("output", i) == out)
+                .filter_map(|i| Some((c.num_at("slip", i)?, c.num_at("model", i)?)))
+                .collect();
+            ys.extend(pts.iter().map(|p| p.1));
+            left.push(Mark::Line {
+                pts,
+                color: 0,
+                dashed: false,
+                label: Some("fitted model".into()),
+            });
+        }
+        for (k, set) in sets.iter().enumerate() {
+            let held = set.starts_with("held-out") || set.starts_with("validate");
+            let idx: Vec<usize> = rows
+                .iter()
+                .copied()
+                .filter(|&i| res.str_at("set", i) == *set)
+                .collect();
+            let pts: Vec<(f64, f64)> = idx
+                .iter()
+                .filter_map(|&i| Some((slip[i]?, res.num_at("measured", i)?)))
+                .collect();
+            let err: Vec<(f64, f64)> = idx
+                .iter()
+                .filter_map(|&i| Some((slip[i]?, res.num_at("error", i)?)))
+                .collect();
+            xs.extend(pts.iter().map(|p| p.0));
+            ys.extend(pts.iter().map(|p| p.1));
+            es.extend(err.iter().map(|p| p.1));
+            let label = if held {
+                format!("{set} (not fitted)")
+            } else {
+                format!("{set} (measured)")
+            };
+            left.push(Mark::Points {
+                pts,
+                color: k + 1,
+                filled: !held,
+                label: Some(label.clone()),
+            });
+            right.push(Mark::Points {
+                pts: err,
+                color: k + 1,
+                filled: !held,
+                label: Some(set.to_string()),
+            });
+        }
+        let unit = meta.output_unit(out);
+        let name = if out.starts_with("DP") {
+            "drawbar pull".to_string()
+        } else {
+            out.to_string()
+        };
+        let chart = Chart {
+            title: format!("Calibration: {name} against slip"),
+            panels: vec![
+                Panel {
+                    title: "measured and fitted".into(),
+                    x: Axis::numeric("slip ratio s", xs.iter().copied(), &[]),
+                    y: Axis::numeric(&format!("{out} ({unit})"), ys, &[]),
+                    marks: left,
+                    legend: Legend::UpperRight,
+                },
+                Panel {
+                    title: "residuals (model − measured)".into(),
+                    x: Axis::numeric("slip ratio s", xs.iter().copied(), &[]),
+                    y: Axis::numeric(&format!("residual ({unit})"), es, &[0.0]),
+                    marks: right,
+                    legend: Legend::UpperRight,
+                },
+            ],
+            width: W,
+            height: H,
+        };
+        figs.push(figure(
+            format!("calibration-{}", slug(out)),
+            "Calibration",
+            chart,
+            format!(
+                "Measured {name} of the single-wheel trials against their slip, the model at the fitted parameters, and the residuals. Filled markers are the trials the fit used; open markers are held out (validation sets, and each slip level predicted by a fit without it). Study {}.",
+                meta.study_name()
+            ),
+        ));
+    }
+    figs
+}
+
+/// A file-name-safe form of a key.
+pub fn slug(s: &str) -> String {
+    s.chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .collect()
+}
