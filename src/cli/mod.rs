@@ -14,6 +14,7 @@ mod calibrate;
 mod common;
 mod local;
 mod merge;
+mod report;
 mod reproduce;
 mod run;
 mod sample;
@@ -77,7 +78,13 @@ enum Command {
         /// its manifest.txt names) and start over.
         #[arg(long)]
         fresh: bool,
+        /// Write OUT/report.html and OUT/figures/ at the end (see `grouser report`).
+        #[arg(long)]
+        report: bool,
     },
+    /// Draw the figures of a run directory: RUN_DIR/report.html (self-contained) and the
+    /// same figures as SVG files under RUN_DIR/figures/.
+    Report { run_dir: PathBuf },
     /// Check study files without running them.
     Validate { studies: Vec<PathBuf> },
     /// Merge shard directories (or a folder holding shard-K-of-N folders) into OUT.
@@ -158,6 +165,7 @@ pub fn main() -> ExitCode {
             threads,
             chunk,
             fresh,
+            report,
         } => run::cmd_run(
             &study,
             out,
@@ -165,7 +173,9 @@ pub fn main() -> ExitCode {
             threads.map(|t| t as usize),
             chunk,
             fresh,
+            report,
         ),
+        Command::Report { run_dir } => report::cmd_report(&run_dir),
         Command::Validate { studies } => validate::cmd_validate(&studies),
         Command::Merge { out, dirs } => merge::cmd_merge(&out, &dirs),
         Command::Local { study, out } => local::cmd_local(&study, out),

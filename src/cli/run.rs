@@ -37,6 +37,7 @@ pub(super) fn cmd_run(
     threads: Option<usize>,
     chunk: Option<u64>,
     fresh: bool,
+    report: bool,
 ) -> Result<u8, Fail> {
     let study = load(path)?;
     let model = study.model.build();
@@ -179,6 +180,15 @@ pub(super) fn cmd_run(
         summary.resumed,
         dir.display()
     );
+    if report {
+        if shard.is_some() {
+            eprintln!(
+                "note: --report is skipped for a shard: run `grouser report` on the merged directory"
+            );
+        } else {
+            super::report::cmd_report(&root)?;
+        }
+    }
     Ok(if failed_total > 0 {
         exit::FAILED_SAMPLES
     } else {

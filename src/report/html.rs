@@ -23,7 +23,7 @@ pub fn esc(s: &str) -> String {
 
 const STYLE: &str = "body{font-family:sans-serif;max-width:960px;margin:2em auto;padding:0 1em;color:#222;background:#fff}\
 h1{font-size:1.6em;margin-bottom:.2em}h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:2em}\
-h3{font-size:1.05em;margin:.2em 0}.meta{color:#555}.meta td{padding:0 1em 0 0;vertical-align:top}\
+.meta{color:#555}.meta td{padding:0 1em 0 0;vertical-align:top}.meta td:first-child{white-space:nowrap}\
 figure{margin:1.5em 0;padding:.5em;border:1px solid #e4e4e4}figure svg{max-width:100%;height:auto;display:block}\
 figcaption{font-size:.92em;color:#333;margin-top:.4em;line-height:1.4}nav li{margin:.1em 0}.note{color:#8a5a00}";
 
@@ -90,16 +90,27 @@ pub fn page(r: &Report, meta: &RunMeta) -> String {
     }
     h.push_str("<nav>\n<ul>\n");
     for s in &sections {
-        let _ = writeln!(h, "<li><a href=\"#{}\">{}</a><ul>", anchor(s), esc(s));
-        for f in r.figures.iter().filter(|f| f.section == *s) {
-            let _ = writeln!(
-                h,
-                "<li><a href=\"#fig-{}\">{}</a></li>",
-                esc(&f.id),
-                esc(&f.title)
-            );
-        }
-        h.push_str("</ul></li>\n");
+        let links: Vec<String> = r
+            .figures
+            .iter()
+            .filter(|f| f.section == *s)
+            .map(|f| {
+                let short = f.id.split_once('-').map_or(f.id.as_str(), |(_, b)| b);
+                format!(
+                    "<a href=\"#fig-{}\" title=\"{}\">{}</a>",
+                    esc(&f.id),
+                    esc(&f.title),
+                    esc(short)
+                )
+            })
+            .collect();
+        let _ = writeln!(
+            h,
+            "<li><a href=\"#{}\">{}</a>: {}</li>",
+            anchor(s),
+            esc(s),
+            links.join(", ")
+        );
     }
     h.push_str("</ul>\n</nav>\n");
     for s in &sections {
@@ -107,11 +118,10 @@ pub fn page(r: &Report, meta: &RunMeta) -> String {
         for f in r.figures.iter().filter(|f| f.section == *s) {
             let _ = writeln!(
                 h,
-                "<figure id=\"fig-{}\" data-title=\"{}\" data-axes=\"{}\">\n<h3>{}</h3>\n{}\n<figcaption>{}</figcaption>\n</figure>",
+                "<figure id=\"fig-{}\" data-title=\"{}\" data-axes=\"{}\">\n{}\n<figcaption>{}</figcaption>\n</figure>",
                 esc(&f.id),
                 esc(&f.title),
                 esc(&f.axis_labels.join(" | ")),
-                esc(&f.title),
                 svg_body(&f.svg),
                 esc(&f.caption)
             );
