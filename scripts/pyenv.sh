@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # pyenv.sh: create (idempotently) the Python virtualenv used to analyse grouser's outputs,
-# with pinned pandas, pyarrow, polars, numpy and SALib from PyPI.
+# with pinned pandas, pyarrow, polars, numpy, SALib and matplotlib from PyPI.
 #
 # The venv lives at ${GROUSER_VENV:-.venv}; a relative path is taken relative to the repo
 # root (found from this script's location, not the current directory). A stamp file
@@ -23,6 +23,7 @@ PINS=(
   pyarrow==26.0.1
   polars==2.2.0
   SALib==1.6.0
+  matplotlib==3.11.2
 )
 
 SCRIPT_DIR=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)

@@ -152,3 +152,39 @@ fn pandas_and_polars_read_grouser_files_alike() {
     let o = check(&py, &[&empty]);
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
 }
+
+/// The README's notebook recipes (scripts/examples/*.py) run as written against a fresh
+/// run, and the matplotlib figure is written.
+#[test]
+fn notebook_examples_run_against_a_fresh_run() {
+    let py = venv_python();
+    let tmp = TempDir::new("examples");
+    let run = tmp.0.join("run");
+    run_study(&root().join("tests/studies/report.toml"), &run, 0);
+    let mut scripts: Vec<PathBuf> = fs::read_dir(root().join("scripts/examples"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "py"))
+        .collect();
+    scripts.sort();
+    assert!(scripts.len() >= 3, "{scripts:?}");
+    for script in &scripts {
+        let o = Command::new(&py)
+            .arg(script)
+            .arg(&run)
+            .env("MPLBACKEND", "Agg")
+            .env("MPLCONFIGDIR", tmp.0.join("mpl"))
+            .stdin(Stdio::null())
+            .output()
+            .expect("run an example");
+        assert!(
+            o.status.success(),
+            "{} failed:\n{}",
+            script.display(),
+            text(&o)
+        );
+    }
+    let png = run.join("sobol-matplotlib.png");
+    let size = fs::metadata(&png).map(|m| m.len()).unwrap_or(0);
+    assert!(size > 10_000, "{} is missing or empty ({size} bytes)", png.display());
+}
