@@ -186,5 +186,9 @@ fn notebook_examples_run_against_a_fresh_run() {
     }
     let png = run.join("sobol-matplotlib.png");
     let size = fs::metadata(&png).map(|m| m.len()).unwrap_or(0);
-    assert!(size > 10_000, "{} is missing or empty ({size} bytes)", png.display());
+    assert!(
+        size > 10_000,
+        "{} is missing or empty ({size} bytes)",
+        png.display()
+    );
 }

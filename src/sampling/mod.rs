@@ -3,3 +3,4 @@
 pub mod designs;
 pub mod distributions;
 mod feistel;
+pub mod grid;

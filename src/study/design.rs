@@ -4,6 +4,7 @@
 use super::choice;
 use super::diag::{Source, Table};
 use crate::sampling::designs::{self, Design};
+use crate::sampling::grid;
 use std::ops::Range;
 
 /// The design of a study.
@@ -22,8 +23,13 @@ pub enum DesignSpec {
         n: u64,
         second_order: bool,
     },
+    /// Full-factorial grid, `points[i]` levels for varied input i (first input slowest).
     Grid {
         points: Vec<u64>,
+    },
+    /// Explicit list of `n` points: row i takes value i of every input's `values` list.
+    List {
+        n: u64,
     },
     Morris {
         trajectories: u32,
@@ -50,7 +56,8 @@ impl DesignSpec {
         match self {
             DesignSpec::MonteCarlo { n }
             | DesignSpec::LatinHypercube { n }
-            | DesignSpec::Sobol { n } => Some(*n),
+            | DesignSpec::Sobol { n }
+            | DesignSpec::List { n } => Some(*n),
             DesignSpec::Saltelli { n, second_order } => {
                 let per = if *second_order {
                     d.checked_mul(2)?.checked_add(2)?
@@ -74,6 +81,7 @@ impl DesignSpec {
             DesignSpec::Sobol { .. } => "sobol",
             DesignSpec::Saltelli { .. } => "saltelli",
             DesignSpec::Grid { .. } => "grid",
+            DesignSpec::List { .. } => "list",
             DesignSpec::Morris { .. } => "morris",
             DesignSpec::Local => "local",
         }
@@ -93,17 +101,52 @@ impl DesignSpec {
             DesignSpec::Saltelli { n, second_order } => {
                 Box::new(designs::SaltelliDesign::new(*n, d, *second_order, seed).map_err(e)?)
             }
-            DesignSpec::Grid { points } => match points.as_slice() {
-                [n] => Box::new(designs::Grid1::new(*n).map_err(e)?),
-                [a, b] => Box::new(designs::Grid2::new(*a, *b).map_err(e)?),
-                _ => return Err("a grid has one or two dimensions".into()),
-            },
+            DesignSpec::Grid { points } => {
+                if points.len() != d {
+                    return Err(format!(
+                        "the grid has {} dimensions for {d} varied inputs",
+                        points.len()
+                    ));
+                }
+                Box::new(grid::GridN::new(points).map_err(e)?)
+            }
+            DesignSpec::List { n } => Box::new(grid::ListDesign::new(*n, d).map_err(e)?),
             DesignSpec::Morris {
                 trajectories,
                 levels,
             } => Box::new(designs::MorrisDesign::new(*trajectories, d, *levels, seed).map_err(e)?),
             DesignSpec::Local => Box::new(NoRows { d }),
         })
+    }
+}
+
+/// The exact values of every input of a grid or list design: a `values` list is kept as
+/// written; a uniform distribution gives levels in exact decimal arithmetic (0.1 is 0.1,
+/// the bounds are the bounds, integers are integers); other distributions give the
+/// quantiles of the grid coordinates. Sampled designs keep no levels.
+pub(super) fn set_levels(design: &DesignSpec, inputs: &mut [super::Input]) {
+    use crate::sampling::distributions::Distribution;
+    match design {
+        DesignSpec::Grid { points } => {
+            for (inp, &n) in inputs.iter_mut().zip(points) {
+                if inp.levels.is_some() {
+                    continue;
+                }
+                let n = n as usize;
+                inp.levels = Some(match inp.dist {
+                    Distribution::Uniform { low, high } => grid::decimal_levels(low, high, n),
+                    ref d => (0..n)
+                        .map(|k| d.quantile(designs::grid_value(k as u64, n as u64)))
+                        .collect(),
+                });
+            }
+        }
+        DesignSpec::List { .. } => {}
+        _ => {
+            for inp in inputs.iter_mut() {
+                inp.levels = None;
+            }
+        }
     }
 }
 
@@ -128,18 +171,20 @@ impl Design for NoRows {
     }
 }
 
-/// Parse `[design]` for `d` varied inputs (`vary_keys` keys under `[vary]`, valid or not).
+/// Parse `[design]` for `d` varied inputs (`vary_keys` keys under `[vary]`, valid or not);
+/// `lists[i]` is the length of input i's `values` list, if it has one.
 pub(super) fn parse(
     src: &mut Source<'_>,
     top: &mut Table<'_, '_>,
-    d: usize,
+    lists: &[Option<usize>],
     vary_keys: usize,
     seed: u64,
 ) -> DesignSpec {
+    let d = lists.len();
     let mut design = DesignSpec::Local;
     match top.table(src, "design") {
         Some(mut t) => {
-            let kinds = ["monte-carlo", "latin-hypercube", "sobol", "saltelli", "grid", "morris", "local"];
+            let kinds = ["monte-carlo", "latin-hypercube", "sobol", "saltelli", "grid", "list", "morris", "local"];
             let kind = choice(src, &mut t, "kind", &kinds);
             if kind.is_none() && t.table.get("kind").is_none() {
                 src.error(t.span.clone(), "design.kind", "missing `kind`", format!("use one of: {}", kinds.join(", ")));
@@ -177,14 +222,38 @@ pub(super) fn parse(
                     "grid" => {
                         known.push("points");
                         let pts_span = t.table.get("points").map(|v| v.span()).unwrap_or_else(|| kspan.clone());
-                        let pts: Vec<u64> = t.unsigneds(src, "points").unwrap_or_default().iter().map(|(v, _)| *v).collect();
-                        if pts.len() != d || !(1..=2).contains(&d) {
-                            src.error(pts_span.clone(), "design.points", format!("a grid needs one point count per varied parameter (1 or 2 of them); {d} varied, {} counts given", pts.len()), "vary one or two parameters and give points = [n] or [n1, n2]");
+                        let given: Option<Vec<u64>> = t.unsigneds(src, "points").map(|v| v.iter().map(|(x, _)| *x).collect());
+                        // Without `points`, every input must bring its own `values` list.
+                        let pts: Vec<u64> = match given {
+                            Some(p) => p,
+                            None => lists.iter().map(|l| l.unwrap_or(0) as u64).collect(),
+                        };
+                        if d == 0 {
+                            // With entries under [vary], their own diagnostics say what is wrong.
+                            if vary_keys == 0 {
+                                src.error(pts_span.clone(), "design.points", "a grid needs at least one varied parameter", "add entries under [vary]");
+                            }
+                        } else if pts.len() != d {
+                            src.error(pts_span.clone(), "design.points", format!("a grid needs one point count per varied parameter; {d} varied, {} counts given", pts.len()), format!("give {} in the order of [vary] (alphabetical), or `values` lists under [vary]", if d == 1 { "points = [n]".to_string() } else { format!("points = [n1, ..., n{d}]") }));
+                        } else if pts.contains(&0) {
+                            src.error(pts_span.clone(), "design.points", "missing `points`", "give points = [n, ...] (one count per varied parameter), or `values = [...]` for every varied parameter");
                         }
-                        if pts.iter().any(|p| *p < 2) {
+                        for (i, (p, l)) in pts.iter().zip(lists).enumerate() {
+                            if let Some(l) = l.filter(|l| *l as u64 != *p) {
+                                src.error(pts_span.clone(), "design.points", format!("points[{i}] = {p}, but the {i}-th varied parameter lists {l} values"), "drop `points` (the lists give the counts), or make them agree");
+                            }
+                        }
+                        if pts.contains(&1) {
                             src.error(pts_span, "design.points", "each grid dimension needs at least 2 points", "give counts >= 2");
                         }
                         DesignSpec::Grid { points: pts }
+                    }
+                    "list" => {
+                        let n = lists.first().copied().flatten().unwrap_or(0);
+                        if (d == 0 && vary_keys == 0) || (d > 0 && lists.iter().any(|l| *l != Some(n))) {
+                            src.error(kspan.clone(), "design.kind", format!("a list design takes row i from value i of every varied parameter's `values` list; the lists' lengths are {}", lists.iter().map(|l| l.map_or("-".to_string(), |n| n.to_string())).collect::<Vec<_>>().join(", ")), "give every entry under [vary] a `values = [...]` list of the same length");
+                        }
+                        DesignSpec::List { n: n as u64 }
                     }
                     "morris" => {
                         known.extend(["trajectories", "levels"]);
@@ -200,7 +269,10 @@ pub(super) fn parse(
                     }
                     _ => DesignSpec::Local,
                 };
-                if !matches!(design, DesignSpec::Local | DesignSpec::Grid { .. }) && vary_keys == 0 {
+                if !matches!(design, DesignSpec::Grid { .. } | DesignSpec::List { .. }) && lists.iter().any(Option::is_some) {
+                    src.error(kspan.clone(), "design.kind", format!("`values` lists under [vary] take exact values, which a {k} design does not: it samples distributions"), "use kind = \"grid\" (every combination) or kind = \"list\" (row i from value i of each list), or give distributions instead of `values`");
+                }
+                if !matches!(design, DesignSpec::Local | DesignSpec::Grid { .. } | DesignSpec::List { .. }) && vary_keys == 0 {
                     src.error(kspan.clone(), "design.kind", format!("a {k} design needs at least one varied parameter"), "add distributions under [vary], or use kind = \"local\"");
                 }
                 if matches!(design, DesignSpec::MonteCarlo { .. } | DesignSpec::LatinHypercube { .. } | DesignSpec::Sobol { .. } | DesignSpec::Saltelli { .. }) {
@@ -242,7 +314,7 @@ pub(super) fn parse(
             t.finish(src, &known);
         }
         None if top.table.get("calibration").is_some() => {}
-        None => src.error(0..0, "design", "missing [design] section", "add [design] with kind = \"saltelli\" (or monte-carlo, latin-hypercube, sobol, grid, morris, local)"),
+        None => src.error(0..0, "design", "missing [design] section", "add [design] with kind = \"saltelli\" (or monte-carlo, latin-hypercube, sobol, grid, list, morris, local)"),
     }
     design
 }

@@ -68,11 +68,15 @@ impl std::fmt::Debug for Study {
 
 impl Study {
     /// Fill a parameter vector for unit point `u` (one coordinate per input): base values,
-    /// then inputs by inverse CDF, then derived parameters in dependency order.
+    /// then inputs (the exact level of a grid or list design, else by inverse CDF), then
+    /// derived parameters in dependency order.
     pub fn point(&self, u: &[f64], x: &mut [f64]) -> Result<(), String> {
         x.copy_from_slice(&self.base.values);
         for (inp, &ui) in self.inputs.iter().zip(u) {
-            x[inp.param] = inp.dist.quantile(ui);
+            x[inp.param] = match &inp.levels {
+                Some(lv) => lv[crate::sampling::grid::level_index(ui, lv.len())],
+                None => inp.dist.quantile(ui),
+            };
         }
         for d in &self.derived {
             x[d.param] = d.eval(self.registry, x)?;
@@ -310,7 +314,11 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
     );
     let model_outputs = model.build().outputs();
     let outputs = outputs::parse(&mut src, &mut top, model_outputs);
-    let design = design::parse(&mut src, &mut top, inputs.len(), vary_keys, seed);
+    let lists: Vec<Option<usize>> = inputs
+        .iter()
+        .map(|i| i.levels.as_ref().map(Vec::len))
+        .collect();
+    let design = design::parse(&mut src, &mut top, &lists, vary_keys, seed);
     let analyses = analysis::parse(
         &mut src,
         &mut top,
@@ -336,6 +344,8 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
         return Err(diags);
     }
     let mut base = base.expect("base is complete when there are no diagnostics");
+    let mut inputs = inputs;
+    design::set_levels(&design, &mut inputs);
     for (pi, v) in constants {
         base.values[pi] = v;
     }

@@ -13,7 +13,13 @@ use crate::sampling::distributions::Distribution;
 pub struct Input {
     /// Position in the model's registry.
     pub param: usize,
+    /// The distribution; for an explicit `values` list, uniform over the listed range
+    /// (for the domain checks and reports; grid and list designs take the values).
     pub dist: Distribution,
+    /// The exact values of a grid or list design, in level order: the `values` list as
+    /// written, or the grid's levels computed from the distribution (`Study::point` maps
+    /// level k to `levels[k]`). `None` for sampled designs.
+    pub levels: Option<Vec<f64>>,
 }
 
 /// Parse `[vary]`: the varied inputs, and the `constant` entries as (parameter, value).
@@ -48,7 +54,21 @@ pub(super) fn parse(
                 continue;
             };
             let reference = base.map(|b| b.values[pi]);
-            if let Some(dist) = parse_distribution(src, &mut dt, reference) {
+            let has_values = dt.table.get("values").is_some();
+            let values = parse_values(src, &mut dt);
+            let parsed = match &values {
+                None if has_values => None,
+                Some(v) => {
+                    let (lo, hi) = v
+                        .iter()
+                        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                            (a.min(x), b.max(x))
+                        });
+                    (lo < hi).then_some(Distribution::Uniform { low: lo, high: hi })
+                }
+                None => parse_distribution(src, &mut dt, reference),
+            };
+            if let Some(dist) = parsed {
                 let spec = registry.specs[pi];
                 if let Err(e) = dist.validate() {
                     src.error(
@@ -69,8 +89,12 @@ pub(super) fn parse(
                     }
                     // n_g is an integer, unless partial grouser contact is modelled.
                     let fractional = matches!(model, ModelSpec::Paper(o) if o.grouser_count == GrouserCount::Fractional);
+                    let integral = values
+                        .as_ref()
+                        .is_some_and(|v| v.iter().all(|x| x.fract() == 0.0));
                     if spec.domain.is_integer()
                         && !dist.is_discrete()
+                        && !integral
                         && !matches!(dist, Distribution::Constant { .. })
                         && !allow_outside
                         && !fractional
@@ -79,7 +103,11 @@ pub(super) fn parse(
                     }
                     match dist {
                         Distribution::Constant { value } => constants.push((pi, value)),
-                        d => inputs.push(Input { param: pi, dist: d }),
+                        d => inputs.push(Input {
+                            param: pi,
+                            dist: d,
+                            levels: values,
+                        }),
                     }
                 }
             }
@@ -87,6 +115,47 @@ pub(super) fn parse(
     }
 
     (inputs, constants)
+}
+
+/// An explicit `values = [...]` list (for grid and list designs): at least two distinct
+/// finite numbers, each used exactly as written. `None` when the entry has no `values`.
+fn parse_values(src: &mut Source<'_>, t: &mut Table<'_, '_>) -> Option<Vec<f64>> {
+    t.table.get("values")?;
+    let span = t
+        .table
+        .get("values")
+        .map(|v| v.span())
+        .unwrap_or(t.span.clone());
+    let path = t.key_path("values");
+    if t.table.get("dist").is_some() {
+        src.error(
+            span.clone(),
+            &path,
+            "give either `values` or `dist`, not both",
+            "keep `values = [...]` for a list of exact values, or a distribution",
+        );
+    }
+    let v: Vec<f64> = t
+        .numbers(src, "values")
+        .unwrap_or_default()
+        .into_iter()
+        .map(|(x, _)| x)
+        .collect();
+    t.finish(src, &["values"]);
+    let distinct = v.iter().any(|x| *x != v[0]);
+    if v.len() < 2 || !distinct {
+        src.error(
+            span,
+            &path,
+            format!(
+                "`values` needs at least two distinct numbers, got {}",
+                v.len()
+            ),
+            "list the values to run, e.g. values = [0.05, 0.1, 0.2], or use dist = \"constant\"",
+        );
+        return None;
+    }
+    Some(v)
 }
 
 /// The number of keys under `[vary]`, valid or not.
