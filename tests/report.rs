@@ -117,9 +117,25 @@ fn report_figures_are_chosen_by_tables_deterministic_and_golden() {
     let mut golden = String::from(
         "# Structure of the report figures of tests/report.rs (regenerate: GROUSER_BLESS=1 cargo test --release --test report)\n",
     );
-    for (name, study, code) in runs {
+    // A calibration run: `grouser calibrate` writes the residual and curve tables.
+    let cal = tmp.0.join("calibration");
+    let o = Command::new(BIN)
+        .arg("calibrate")
+        .arg(root().join("studies/wong-calibrate-grouser.toml"))
+        .arg("--out")
+        .arg(&cal)
+        .stdin(Stdio::null())
+        .output()
+        .expect("run grouser calibrate");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for (name, study, code) in
+        runs.into_iter()
+            .chain([("calibration", "studies/wong-calibrate-grouser.toml", -1)])
+    {
         let dir = tmp.0.join(name);
-        run_study(study, &dir, code);
+        if code >= 0 {
+            run_study(study, &dir, code);
+        }
         let a = grouser::report::write(&dir).expect("report");
         let b = grouser::report::build(&dir).expect("report again");
         assert_eq!(
@@ -182,6 +198,7 @@ fn report_figures_are_chosen_by_tables_deterministic_and_golden() {
         "paper-fig7",
         "paper-fig5",
         "paper-fig3",
+        "calibration-DP",
     ] {
         assert!(golden.contains(&format!("\n{id} [")), "no figure {id}");
     }
@@ -204,6 +221,15 @@ fn report_figures_are_chosen_by_tables_deterministic_and_golden() {
         "{}",
         f3.caption
     );
+
+    let c = grouser::report::build(&cal).unwrap();
+    let dp = c.figures.iter().find(|f| f.id == "calibration-DP").unwrap();
+    assert!(
+        dp.caption.contains("held-out slip levels"),
+        "{}",
+        dp.caption
+    );
+    assert!(dp.axis_labels.contains(&"slip ratio s".to_string()));
 
     let path = root().join("tests/golden/report-structure.txt");
     if std::env::var_os("GROUSER_BLESS").is_some() {

@@ -130,12 +130,27 @@ pub(super) fn cmd_calibrate(path: &Path, out: Option<PathBuf>) -> Result<u8, Fai
                 .join(" ")
         );
     }
-    let mut sets: Vec<(String, Vec<calibrate::Residual>)> = Vec::new();
+    // Each residual with the slip of its trial, for the report's figure.
+    let s_idx = model.registry().index("s");
+    let with_slip = |obs: &[calibrate::Observation], r: Vec<calibrate::Residual>| {
+        r.into_iter()
+            .map(|x| {
+                let slip = obs.get(x.observation).and_then(|o| {
+                    o.values
+                        .iter()
+                        .find(|(i, _)| Some(*i) == s_idx)
+                        .map(|(_, v)| *v)
+                });
+                (x, slip)
+            })
+            .collect::<Vec<_>>()
+    };
+    let mut sets: Vec<(String, Vec<SlipResidual>)> = Vec::new();
     let fitted_obs = calibrate::observations_from_trials(model.as_ref(), &sel, &both)
         .map_err(|e| Fail(2, format!("error: {e}")))?;
     let r = calibrate::residuals(model.as_ref(), &base, &fitted_obs, &c.params, &c.values)
         .map_err(|(i, e)| Fail(1, format!("error: trial {i}: {e}")))?;
-    sets.push(("fit".into(), r));
+    sets.push(("fit".into(), with_slip(&fitted_obs, r)));
     for v in &spec.validate {
         let vb = with(&study.base.values, &v.overrides);
         let vsel = pick(v);
@@ -146,7 +161,7 @@ pub(super) fn cmd_calibrate(path: &Path, out: Option<PathBuf>) -> Result<u8, Fai
         let vobs = calibrate::observations_from_trials(model.as_ref(), &vsel, &both)
             .map_err(|e| Fail(2, format!("error: {e}")))?;
         match calibrate::residuals(model.as_ref(), &vb, &vobs, &c.params, &c.values) {
-            Ok(r) => sets.push((format!("validate: {}", v.label), r)),
+            Ok(r) => sets.push((format!("validate: {}", v.label), with_slip(&vobs, r))),
             Err((i, e)) => eprintln!(
                 "warning: validation `{}`: trial {i} cannot be evaluated: {e}",
                 v.label
@@ -173,7 +188,7 @@ pub(super) fn cmd_calibrate(path: &Path, out: Option<PathBuf>) -> Result<u8, Fai
             if let Ok(r) =
                 calibrate::residuals(model.as_ref(), &base, &hobs, &cc.params, &cc.values)
             {
-                held.extend(r);
+                held.extend(with_slip(&hobs, r));
             }
         }
         sets.push(("held-out slip levels".into(), held));
@@ -183,8 +198,9 @@ pub(super) fn cmd_calibrate(path: &Path, out: Option<PathBuf>) -> Result<u8, Fai
         "trials", "n", "DP rms N", "DP max N", "z rms mm", "z max mm"
     );
     for (label, r) in &sets {
-        let (drms, dmax, n) = calibrate::error_summary(r, wr::DP);
-        let (zrms, zmax, _) = calibrate::error_summary(r, wr::Z);
+        let r: Vec<calibrate::Residual> = r.iter().map(|x| x.0.clone()).collect();
+        let (drms, dmax, n) = calibrate::error_summary(&r, wr::DP);
+        let (zrms, zmax, _) = calibrate::error_summary(&r, wr::Z);
         println!(
             "{label:<48} {n:>6} {drms:>10.3} {dmax:>10.3} {:>12.2} {:>12.2}",
             zrms * 1e3,
@@ -214,9 +230,9 @@ pub(super) fn cmd_calibrate(path: &Path, out: Option<PathBuf>) -> Result<u8, Fai
         md.clone(),
     )?;
     let outs = model.outputs();
-    let rows: Vec<(&str, &calibrate::Residual)> = sets
+    let rows: Vec<(&str, &calibrate::Residual, Option<f64>)> = sets
         .iter()
-        .flat_map(|(l, r)| r.iter().map(move |x| (l.as_str(), x)))
+        .flat_map(|(l, r)| r.iter().map(move |x| (l.as_str(), &x.0, x.1)))
         .collect();
     output::write_table(
         &dir.join("calibration-residuals.parquet"),
@@ -232,6 +248,7 @@ pub(super) fn cmd_calibrate(path: &Path, out: Option<PathBuf>) -> Result<u8, Fai
                 "observation",
                 rows.iter().map(|r| Some(r.1.observation as f64)).collect(),
             ),
+            ("slip", rows.iter().map(|r| r.2).collect()),
             (
                 "measured",
                 rows.iter().map(|r| Some(r.1.measured)).collect(),
@@ -239,11 +256,78 @@ pub(super) fn cmd_calibrate(path: &Path, out: Option<PathBuf>) -> Result<u8, Fai
             ("model", rows.iter().map(|r| Some(r.1.model)).collect()),
             ("error", rows.iter().map(|r| Some(r.1.error())).collect()),
         ],
+        md.clone(),
+    )?;
+    // The fitted model along the slip range of the fit trials, at their mean load.
+    let curve = fitted_curve(
+        model.as_ref(),
+        &base,
+        &fitted_obs,
+        &c.params,
+        &c.values,
+        &sel,
+    );
+    output::write_table(
+        &dir.join("calibration-curve.parquet"),
+        vec![
+            ("set", curve.iter().map(|r| r.0.clone()).collect()),
+            ("output", curve.iter().map(|r| outs[r.1].column()).collect()),
+        ],
+        vec![
+            ("slip", curve.iter().map(|r| Some(r.2)).collect()),
+            ("model", curve.iter().map(|r| Some(r.3)).collect()),
+        ],
         md,
     )?;
-    eprintln!(
-        "wrote calibration.parquet and calibration-residuals.parquet in {}",
+    println!(
+        "wrote calibration.parquet, calibration-residuals.parquet and calibration-curve.parquet in {}",
         dir.display()
     );
     Ok(0)
+}
+
+/// A residual with the slip of its trial.
+type SlipResidual = (grouser::analysis::calibrate::Residual, Option<f64>);
+
+/// (set, output, slip, model value) of the fitted model over 91 slips spanning the fit
+/// trials, at the trials' mean measured load and the first trial's other settings.
+fn fitted_curve(
+    model: &dyn grouser::model::Model,
+    base: &[f64],
+    obs: &[grouser::analysis::calibrate::Observation],
+    params: &[usize],
+    values: &[f64],
+    trials: &[&grouser::analysis::calibrate::Trial],
+) -> Vec<(String, usize, f64, f64)> {
+    let reg = model.registry();
+    let (Some(s), Some(w), Some(first)) = (reg.index("s"), reg.index("W"), obs.first()) else {
+        return Vec::new();
+    };
+    let slips: Vec<f64> = trials.iter().map(|t| t.slip).collect();
+    let lo = slips.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = slips.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let load = trials.iter().map(|t| t.fz_n).sum::<f64>() / trials.len().max(1) as f64;
+    let mut x = base.to_vec();
+    for &(i, v) in &first.values {
+        x[i] = v;
+    }
+    for (&p, &v) in params.iter().zip(values) {
+        x[p] = v;
+    }
+    x[w] = load;
+    let label = format!("fit (mean load {load:.1} N)");
+    let mut y = vec![0.0; model.outputs().len()];
+    let mut out = Vec::new();
+    if lo >= hi || !lo.is_finite() {
+        return out;
+    }
+    for k in 0..=90 {
+        x[s] = lo + (hi - lo) * k as f64 / 90.0;
+        if model.evaluate(&x, &mut y).is_ok() {
+            for t in &first.targets {
+                out.push((label.clone(), t.output, x[s], y[t.output]));
+            }
+        }
+    }
+    out
 }

@@ -764,11 +764,13 @@ pub fn calibration(res: &Table, curve: Option<&Table>, meta: &RunMeta) -> Vec<Fi
     };
     let mut figs = Vec::new();
     let outputs = distinct(res, "output", |_| true);
-    for out in outputs {
+    for col in outputs {
+        let key = meta.output_key_of_column(col);
+        let out = key.as_str();
         let rows: Vec<usize> = (0..res.rows)
-            .filter(|&i| res.str_at("output", i) == out)
+            .filter(|&i| res.str_at("output", i) == col)
             .collect();
-        let sets = distinct(res, "set", |i| res.str_at("output", i) == out);
+        let sets = distinct(res, "set", |i| res.str_at("output", i) == col);
         let mut left = Vec::new();
         let mut right = vec![Mark::Rule {
             vertical: false,
@@ -776,17 +778,22 @@ pub fn calibration(res: &Table, curve: Option<&Table>, meta: &RunMeta) -> Vec<Fi
             label: None,
         }];
         let (mut ys, mut es, mut xs) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut validations, mut legend_names) = (0, Vec::new());
         if let Some(c) = curve {
             let pts: Vec<(f64, f64)> = (0..c.rows)
-                .filter(|&i| c.str_at("output", i) == out)
+                .filter(|&i| c.str_at("output", i) == col)
                 .filter_map(|i| Some((c.num_at("slip", i)?, c.num_at("model", i)?)))
                 .collect();
             ys.extend(pts.iter().map(|p| p.1));
+            let label = (0..c.rows)
+                .find(|&i| c.str_at("output", i) == col)
+                .map(|i| format!("model, {}", c.str_at("set", i)))
+                .unwrap_or_else(|| "fitted model".into());
             left.push(Mark::Line {
                 pts,
                 color: 0,
                 dashed: false,
-                label: Some("fitted model".into()),
+                label: Some(label),
             });
         }
         for (k, set) in sets.iter().enumerate() {
@@ -807,11 +814,16 @@ pub fn calibration(res: &Table, curve: Option<&Table>, meta: &RunMeta) -> Vec<Fi
             xs.extend(pts.iter().map(|p| p.0));
             ys.extend(pts.iter().map(|p| p.1));
             es.extend(err.iter().map(|p| p.1));
-            let label = if held {
-                format!("{set} (not fitted)")
+            // Short legend entries; the caption spells the sets out.
+            let label = if *set == "fit" {
+                "fitted trials".to_string()
+            } else if set.starts_with("validate") {
+                validations += 1;
+                format!("validation set {validations}")
             } else {
-                format!("{set} (measured)")
+                set.to_string()
             };
+            legend_names.push(format!("{label}: {set}"));
             left.push(Mark::Points {
                 pts,
                 color: k + 1,
@@ -822,14 +834,14 @@ pub fn calibration(res: &Table, curve: Option<&Table>, meta: &RunMeta) -> Vec<Fi
                 pts: err,
                 color: k + 1,
                 filled: !held,
-                label: Some(set.to_string()),
+                label: None,
             });
         }
         let unit = meta.output_unit(out);
-        let name = if out.starts_with("DP") {
-            "drawbar pull".to_string()
-        } else {
-            out.to_string()
+        let name = match out {
+            "DP" => "drawbar pull".to_string(),
+            "z" => "sinkage".to_string(),
+            o => o.to_string(),
         };
         let chart = Chart {
             title: format!("Calibration: {name} against slip"),
@@ -837,16 +849,16 @@ pub fn calibration(res: &Table, curve: Option<&Table>, meta: &RunMeta) -> Vec<Fi
                 Panel {
                     title: "measured and fitted".into(),
                     x: Axis::numeric("slip ratio s", xs.iter().copied(), &[]),
-                    y: Axis::numeric(&format!("{out} ({unit})"), ys, &[]),
+                    y: Axis::numeric(&meta.output_label(out), ys, &[]),
                     marks: left,
-                    legend: Legend::UpperRight,
+                    legend: Legend::LowerRight,
                 },
                 Panel {
                     title: "residuals (model − measured)".into(),
                     x: Axis::numeric("slip ratio s", xs.iter().copied(), &[]),
                     y: Axis::numeric(&format!("residual ({unit})"), es, &[0.0]),
                     marks: right,
-                    legend: Legend::UpperRight,
+                    legend: Legend::LowerRight,
                 },
             ],
             width: W,
@@ -857,7 +869,8 @@ pub fn calibration(res: &Table, curve: Option<&Table>, meta: &RunMeta) -> Vec<Fi
             "Calibration",
             chart,
             format!(
-                "Measured {name} of the single-wheel trials against their slip, the model at the fitted parameters, and the residuals. Filled markers are the trials the fit used; open markers are held out (validation sets, and each slip level predicted by a fit without it). Study {}.",
+                "Measured {name} of the single-wheel trials against their slip, the model at the fitted parameters, and the residuals. Filled markers are the trials the fit used; open markers are held out (validation sets, and each slip level predicted by a fit without it). Sets: {}. Study {}.",
+                legend_names.join("; "),
                 meta.study_name()
             ),
         ));

@@ -135,6 +135,18 @@ impl RunMeta {
         }
     }
 
+    /// The output key whose column is `column` (`DP_N` -> `DP`), or `column` itself.
+    pub fn output_key_of_column(&self, column: &str) -> String {
+        self.get(&["outputs"])
+            .and_then(Value::as_object)
+            .and_then(|m| {
+                m.iter()
+                    .find(|(_, o)| o.get("column").and_then(Value::as_str) == Some(column))
+                    .map(|(k, _)| k.clone())
+            })
+            .unwrap_or_else(|| column.to_string())
+    }
+
     pub fn param_column(&self, key: &str) -> String {
         match self.text(&["parameters", key, "column"]) {
             "" => key.to_string(),
