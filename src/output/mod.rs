@@ -45,7 +45,7 @@ fn pl(e: PolarsError) -> io::Error {
 pub fn study_json(study: &Study, model: &dyn Model, rows: u64) -> serde_json::Value {
     use serde_json::{Map, Value, json};
     let num = |v: f64| serde_json::Number::from_f64(v).map_or(Value::Null, Value::Number);
-    let file: Value = toml::from_str(&study.text).unwrap_or(Value::Null);
+    let file: Value = study.file_as_json();
     let mut params = Map::new();
     for (i, p) in study.registry.specs.iter().enumerate() {
         let mut e = Map::new();

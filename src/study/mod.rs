@@ -67,6 +67,11 @@ impl std::fmt::Debug for Study {
 }
 
 impl Study {
+    /// The study file as written, as a JSON value (for the metadata of result files).
+    pub fn file_as_json(&self) -> serde_json::Value {
+        toml::from_str(&self.text).unwrap_or(serde_json::Value::Null)
+    }
+
     /// Fill a parameter vector for unit point `u` (one coordinate per input): base values,
     /// then inputs (the exact level of a grid or list design, else by inverse CDF), then
     /// derived parameters in dependency order.
