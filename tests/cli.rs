@@ -622,11 +622,11 @@ fn killed_run_resumes_to_identical_bytes() {
         &["run", st, "--out", s(&killed), "--threads", "1"],
     );
     expect_code(&resumed, 0, "resumed run");
-    let want = format!("({} resumed from checkpoints)", done * 256);
+    let want = format!("; {} resumed from checkpoints", done * 256);
     assert!(
-        stderr(&resumed).contains(&want),
+        stdout(&resumed).contains(&want),
         "expected {want:?} in\n{}",
-        stderr(&resumed)
+        stdout(&resumed)
     );
 
     let full = grouser(
@@ -635,9 +635,9 @@ fn killed_run_resumes_to_identical_bytes() {
     );
     expect_code(&full, 0, "uninterrupted run");
     assert!(
-        stderr(&full).contains("(0 resumed from checkpoints)"),
+        stdout(&full).contains("; 0 resumed from checkpoints"),
         "{}",
-        stderr(&full)
+        stdout(&full)
     );
     assert_same_bytes(
         &killed.join("samples.parquet"),
@@ -701,9 +701,9 @@ fn changed_study_refuses_to_resume_until_fresh() {
     let fresh = grouser(tmp.path(), &["run", s(&f), "--out", s(&out), "--fresh"]);
     expect_code(&fresh, 0, "--fresh");
     assert!(
-        stderr(&fresh).contains("(0 resumed from checkpoints)"),
+        stdout(&fresh).contains("; 0 resumed from checkpoints"),
         "{}",
-        stderr(&fresh)
+        stdout(&fresh)
     );
     let clean = tmp.join("clean");
     expect_code(
@@ -765,7 +765,7 @@ fn merge_names_the_missing_shard_and_the_command_to_rerun_it() {
     expect_code(&grouser(tmp.path(), &args), 0, "the printed rerun command");
     let m = grouser(tmp.path(), &["merge", "--out", s(&out), s(&shards)]);
     expect_code(&m, 0, "merge after rerunning the missing shard");
-    assert!(stderr(&m).contains("merged 3 shards"), "{}", stderr(&m));
+    assert!(stdout(&m).contains("merged 3 shards"), "{}", stdout(&m));
 
     let single = tmp.join("single");
     expect_code(
@@ -821,11 +821,21 @@ fn rows_outside_the_domain_are_recorded_and_exit_3() {
         }
     }
     assert_eq!(failed, 21, "m = -1.00, -0.95, ..., 0.00");
+    let out = stdout(&o);
     assert!(
-        stderr(&o).contains(&format!(", {failed} failed,")),
-        "summary counts the failures:\n{}",
-        stderr(&o)
+        out.contains(&format!(", {failed} failed\n")),
+        "summary counts the failures:\n{out}"
     );
+    // The breakdown groups the reasons without their values, with an example.
+    assert!(
+        out.contains(&format!("failed rows: {failed} of 81")),
+        "{out}"
+    );
+    assert!(
+        out.contains(&format!("{failed} × m = … is outside the model's domain")),
+        "{out}"
+    );
+    assert!(out.contains("e.g. m = -1 is outside"), "{out}");
 
     // Without allow_outside_domain the same sweep is rejected before it runs.
     let strict = tmp.join("strict.toml");
@@ -840,5 +850,94 @@ fn rows_outside_the_domain_are_recorded_and_exit_3() {
         stderr(&v).contains("`vary.m`") && stderr(&v).contains("allow_outside_domain"),
         "{}",
         stderr(&v)
+    );
+}
+
+#[test]
+fn commands_that_do_nothing_say_so_and_fail() {
+    let tmp = TempDir::new("nothing");
+    let st = |p: &str| root().join(p).to_string_lossy().to_string();
+    // A calibration-only study has nothing for `run`.
+    let o = grouser(
+        tmp.path(),
+        &["run", &st("studies/wong-calibrate-grouser.toml")],
+    );
+    assert_eq!(code(&o), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("nothing to run"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("grouser calibrate"), "{}", stderr(&o));
+    // A local design has no rows to sample, and `run` says it ran the local analysis only.
+    let o = grouser(
+        tmp.path(),
+        &[
+            "sample",
+            &st("studies/local-paper.toml"),
+            "--out",
+            "d.parquet",
+        ],
+    );
+    assert_eq!(code(&o), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("no rows to sample"), "{}", stderr(&o));
+    assert!(!tmp.join("d.parquet").exists());
+    let o = grouser(
+        tmp.path(),
+        &["run", &st("studies/local-paper.toml"), "--out", "lp"],
+    );
+    assert_eq!(code(&o), Some(0), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("local design, no sampled rows"),
+        "{}",
+        stdout(&o)
+    );
+    assert!(!stdout(&o).contains("0 rows evaluated"), "{}", stdout(&o));
+    // `validate` without a file is a usage error.
+    let o = grouser(tmp.path(), &["validate"]);
+    assert_eq!(code(&o), Some(2));
+    assert!(
+        stderr(&o).contains("no study files given"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn run_prints_results_on_stdout_and_plain_progress_on_stderr() {
+    let tmp = TempDir::new("streams");
+    let study = root().join("tests/studies/report.toml");
+    let o = Command::new(BIN)
+        .args(["run", s(&study), "--out", "out", "--threads", "1"])
+        .current_dir(tmp.path())
+        .env("GROUSER_PROGRESS_SECS", "0.000001")
+        .stdin(Stdio::null())
+        .output()
+        .expect("run grouser");
+    assert_eq!(code(&o), Some(0), "{}", stderr(&o));
+    let (out, err) = (stdout(&o), stderr(&o));
+    // Rankings of every kept output, with intervals, on stdout; none on stderr.
+    for label in ["p (m): ranked by ST", "F_n (N): ranked by ST"] {
+        assert!(out.contains(label), "{label} missing from stdout:\n{out}");
+        assert!(!err.contains(label), "{label} on stderr");
+    }
+    assert!(
+        out.contains("ST [95 % CI]") && out.contains("convergence: "),
+        "{out}"
+    );
+    assert!(
+        out.contains("rows evaluated in") && out.contains("total wall time"),
+        "{out}"
+    );
+    assert!(
+        out.lines().all(|l| l.chars().count() <= 100),
+        "a line over 100 columns:\n{out}"
+    );
+    // stderr is not a terminal here: plain progress lines with rows, rate and ETA, and
+    // the analysis phases.
+    assert!(
+        err.lines()
+            .any(|l| l.starts_with("progress: ") && l.contains(" rows (") && l.contains("ETA")),
+        "{err}"
+    );
+    assert!(
+        err.contains("progress: [") && err.contains("global analyses"),
+        "{err}"
     );
 }

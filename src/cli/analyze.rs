@@ -73,9 +73,12 @@ pub(super) fn cmd_analyze(
     let md = output::study_metadata(&study, model.as_ref(), rows as u64);
     let files = output::global::write_global(&dir, &res, &md)?;
     for n in &names {
-        eprint!("{}", output::global::render_rankings(&res, n));
+        let t = output::summary::rankings(&res, n, n);
+        if !t.is_empty() {
+            println!("{t}");
+        }
     }
-    eprintln!(
+    println!(
         "analysed {} outputs of {rows} rows; wrote {} in {}",
         names.len(),
         files.join(", "),

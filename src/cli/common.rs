@@ -1,12 +1,10 @@
 //! Pieces the commands share: the `Fail` error with its exit code, loading a study, the
-//! output folder's lock, the progress bar, the host name and the run log.
+//! output folder's lock, the host name and the run log (progress is in `progress.rs`).
 
 use super::exit;
 use grouser::output::files;
 use grouser::output::lock::{self, LockError, OutputLock};
-use grouser::runner::Observer;
 use grouser::study::{self, Study, StudyError};
-use indicatif::{ProgressBar, ProgressStyle};
 use std::io::Write as _;
 use std::path::Path;
 
@@ -74,34 +72,6 @@ pub(super) fn lock_folder(dir: &Path) -> Result<OutputLock, Fail> {
     files::remove_stale_temp_files(dir)?;
     files::remove_stale_temp_files(&dir.join("chunks"))?;
     Ok(l)
-}
-
-/// The indicatif progress bar, as a runner observer.
-pub(super) struct Bar(ProgressBar);
-
-impl Observer for Bar {
-    fn start(&self, total: u64, done: u64) {
-        self.0.set_length(total);
-        self.0.set_position(done);
-        self.0.reset_eta();
-    }
-    fn advance(&self, rows: u64) {
-        self.0.inc(rows);
-    }
-    fn finish(&self) {
-        self.0.finish_and_clear();
-    }
-}
-
-pub(super) fn bar() -> Bar {
-    let pb = ProgressBar::new(0);
-    pb.set_style(
-        ProgressStyle::with_template(
-            "{spinner} [{elapsed_precise}] {wide_bar} {pos}/{len} samples ({per_sec}, ETA {eta})",
-        )
-        .expect("valid progress template"),
-    );
-    Bar(pb)
 }
 
 pub(super) use grouser::output::lock::hostname;

@@ -32,7 +32,7 @@ pub(super) fn cmd_local(path: &Path, out: Option<PathBuf>) -> Result<u8, Fail> {
     let _lock = lock_folder(&root)?;
     let md = output::study_metadata_with_text(&study, model.as_ref(), 0);
     output::tables::write_local(&root.join("local.parquet"), model.as_ref(), &r, md)?;
-    eprintln!(
+    println!(
         "wrote {} ({} rows, {} model evaluations)",
         root.join("local.parquet").display(),
         r.rows.len(),

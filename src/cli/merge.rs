@@ -222,6 +222,7 @@ pub(super) fn cmd_merge(out: &Path, dirs: &[PathBuf]) -> Result<u8, Fail> {
         &chunk_dirs,
         &plan,
         &mut manifest,
+        &super::progress::Progress::new(),
     )?;
     append_run_log(
         out,
@@ -232,6 +233,6 @@ pub(super) fn cmd_merge(out: &Path, dirs: &[PathBuf]) -> Result<u8, Fail> {
             hostname()
         ),
     )?;
-    eprintln!("merged {n} shards of {} into {}", study.name, out.display());
+    println!("merged {n} shards of {} into {}", study.name, out.display());
     Ok(0)
 }

@@ -14,6 +14,7 @@ mod calibrate;
 mod common;
 mod local;
 mod merge;
+mod progress;
 mod report;
 mod reproduce;
 mod run;

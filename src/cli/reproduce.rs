@@ -15,7 +15,7 @@ pub(super) fn cmd_reproduce(write: Option<PathBuf>) -> Result<u8, Fail> {
             grouser::output::files::create_dir_all(dir)?;
         }
         grouser::output::files::write_bytes_atomic(&path, text.as_bytes())?;
-        eprintln!("wrote {}", path.display());
+        println!("wrote {}", path.display());
     }
     Ok(0)
 }

@@ -6,10 +6,9 @@
 //! already there is verified (`ParquetChunkStore::open`): a damaged one is named, moved
 //! aside and recomputed.
 
-use super::common::{
-    Fail, append_run_log, bar, check_memory, check_out, hostname, load, lock_folder,
-};
+use super::common::{Fail, append_run_log, check_memory, check_out, hostname, load, lock_folder};
 use super::exit;
+use super::progress::{Progress, duration, rate};
 use super::signals::{self, RunProgress};
 use grouser::analysis::local::local_analysis;
 use grouser::model::Model;
@@ -41,6 +40,20 @@ pub(super) fn cmd_run(
 ) -> Result<u8, Fail> {
     let study = load(path)?;
     let model = study.model.build();
+    if matches!(study.design, grouser::study::DesignSpec::Local) && study.analyses.local.is_none() {
+        let fix = if study.calibration.is_some() {
+            format!(
+                "its [calibration] runs with `grouser calibrate {}`",
+                path.display()
+            )
+        } else {
+            "add a [design] with rows, or `local = true` under [analysis]".to_string()
+        };
+        return Err(Fail::input(format!(
+            "{}: nothing to run: the study has no design rows and no local analysis; {fix}",
+            path.display()
+        )));
+    }
     let root = out.clone().unwrap_or_else(|| study.output.clone());
     check_out(&root, "the output folder")?;
     let design = study
@@ -121,7 +134,7 @@ pub(super) fn cmd_run(
             d.moved_to.display()
         );
     }
-    let obs = bar();
+    let obs = Progress::new();
     let started = Instant::now();
     let summary =
         pool.install(|| runner::run(&study, model.as_ref(), design.as_ref(), &plan, &store, &obs))?;
@@ -130,6 +143,7 @@ pub(super) fn cmd_run(
     let failed_total = summary.failed
         + output::count_failures(&chunk_dir, summary.resumed_chunks.iter().copied())?;
 
+    let analysis_started = Instant::now();
     if shard.is_none() {
         finish_outputs(
             &study,
@@ -138,7 +152,12 @@ pub(super) fn cmd_run(
             std::slice::from_ref(&chunk_dir),
             &plan,
             &mut manifest,
+            &obs,
         )?;
+        if failed_total > 0 {
+            let (st, re) = output::read_status_reason(&root.join("samples.parquet"))?;
+            print!("{}", output::summary::failures(&st, &re));
+        }
     } else {
         let done = dir.join("shard.done");
         files::write_bytes_atomic(
@@ -152,15 +171,16 @@ pub(super) fn cmd_run(
     }
     signals::set_progress(None);
     let wall = started.elapsed().as_secs_f64();
-    let rate = if summary.wall.as_secs_f64() > 0.0 {
-        summary.evaluated as f64 / summary.wall.as_secs_f64()
+    let eval_s = summary.wall.as_secs_f64();
+    let eval_rate = if eval_s > 0.0 {
+        summary.evaluated as f64 / eval_s
     } else {
         0.0
     };
     append_run_log(
         &dir,
         &format!(
-            "study={} hash={} shard={} host={} threads={n_threads} chunk={chunk_size} evaluated={} resumed={} failed={failed_total} damaged={} wall_s={wall:.3} rate_per_s={rate:.0} version={}",
+            "study={} hash={} shard={} host={} threads={n_threads} chunk={chunk_size} evaluated={} resumed={} failed={failed_total} damaged={} eval_s={eval_s:.3} wall_s={wall:.3} eval_rate_per_s={eval_rate:.0} version={}",
             study.name,
             short(&study.hash),
             shard
@@ -173,13 +193,26 @@ pub(super) fn cmd_run(
             output::VERSION
         ),
     )?;
-    eprintln!(
-        "{}: {} evaluations ({} resumed from checkpoints), {failed_total} failed, {wall:.2} s, {rate:.0} samples/s on {n_threads} threads -> {}",
-        study.name,
-        summary.evaluated,
-        summary.resumed,
-        dir.display()
-    );
+    if design.is_empty() {
+        println!(
+            "{}: local design, no sampled rows: the local analysis at the base point, {} total -> {}",
+            study.name,
+            duration(wall),
+            dir.display()
+        );
+    } else {
+        println!(
+            "{}: {} rows evaluated in {} ({} on {n_threads} threads); {} resumed from checkpoints, {failed_total} failed\n  total wall time {} ({} of it assembling and analysing) -> {}",
+            study.name,
+            summary.evaluated,
+            duration(eval_s),
+            rate(eval_rate),
+            summary.resumed,
+            duration(wall),
+            duration(analysis_started.elapsed().as_secs_f64()),
+            dir.display()
+        );
+    }
     if report {
         if shard.is_some() {
             eprintln!(
@@ -298,7 +331,8 @@ fn record_output(manifest: &mut Manifest, root: &Path, name: &str) -> Result<(),
     Ok(())
 }
 
-/// Assemble the final files of a complete run (or a merge) and run the analyses.
+/// Assemble the final files of a complete run (or a merge) and run the analyses; prints
+/// the rankings of every kept output on stdout, the progress of each phase on stderr.
 pub(super) fn finish_outputs(
     study: &Study,
     model: &dyn Model,
@@ -306,11 +340,13 @@ pub(super) fn finish_outputs(
     chunk_dirs: &[PathBuf],
     plan: &Plan,
     manifest: &mut Manifest,
+    progress: &Progress,
 ) -> Result<(), Fail> {
     files::create_dir_all(root)?;
     let rows = plan.total_rows;
     let md = output::study_metadata(study, model, rows);
     if plan.n_chunks > 0 {
+        progress.phase(&format!("assembling samples.parquet ({rows} rows)"));
         record_output(manifest, root, "samples.parquet")?;
         let written = output::assemble(
             chunk_dirs,
@@ -340,6 +376,7 @@ pub(super) fn finish_outputs(
     }
     let local = match &study.analyses.local {
         Some(opts) => {
+            progress.phase("local analysis at the base point");
             let r = local_analysis(model, &study.base.values, &study.base.uncertainty, opts)
                 .map_err(|e| Fail::input(format!("the base point cannot be evaluated: {e}")))?;
             record_output(manifest, root, "local.parquet")?;
@@ -363,17 +400,21 @@ pub(super) fn finish_outputs(
         // The analyses hold every row's inputs and outputs in memory.
         let cols = (study.registry.len() + study.outputs.len() + 4) as u64;
         check_memory(rows, cols, "the global analyses").map_err(Fail::runtime)?;
+        progress.phase("reading the evaluated rows back");
         let ev = output::global::read_evaluated(&root.join("samples.parquet"), study, model)?;
         let names: Vec<String> = study
             .outputs
             .iter()
             .map(|&k| model.outputs()[k].key.to_string())
             .collect();
+        progress.phase(&format!(
+            "global analyses of {} outputs over {} rows (Sobol' with bootstrap and convergence, ...)",
+            names.len(),
+            ev.valid.len()
+        ));
         let res =
             grouser::runner::analyze::analyze(study, Some(model), &names, &ev, local.as_ref());
-        for w in &res.warnings {
-            eprintln!("warning: {w}");
-        }
+        progress.phase("writing the analysis tables");
         for name in output::global::GLOBAL_FILES {
             record_output(manifest, root, name)?;
         }
@@ -383,13 +424,24 @@ pub(super) fn finish_outputs(
             .outputs
             .retain(|n| !output::global::GLOBAL_FILES.contains(&n.as_str()) || files.contains(n));
         manifest.write(&root.join("manifest.txt"))?;
-        if let Some(&k) = study.outputs.first() {
-            eprint!(
-                "{}",
-                output::global::render_rankings(&res, model.outputs()[k].key)
-            );
+        progress.done();
+        for w in &res.warnings {
+            eprintln!("warning: {w}");
         }
-        eprintln!("wrote {}", files.join(", "));
+        for &k in &study.outputs {
+            let o = model.outputs()[k];
+            let label = if o.unit == "1" {
+                o.key.to_string()
+            } else {
+                format!("{} ({})", o.key, o.unit)
+            };
+            let t = output::summary::rankings(&res, o.key, &label);
+            if !t.is_empty() {
+                println!("{t}");
+            }
+        }
+        println!("wrote {}", files.join(", "));
     }
+    progress.done();
     Ok(())
 }

@@ -13,6 +13,13 @@ pub(super) fn cmd_sample(path: &Path, out: Option<PathBuf>) -> Result<u8, Fail> 
         .design
         .build(study.inputs.len(), study.seed)
         .map_err(|e| Fail::input(format!("{}: {e}", path.display())))?;
+    if design.is_empty() {
+        return Err(Fail::input(format!(
+            "{}: the {} design has no rows to sample: give a [design] with rows (monte-carlo, sobol, saltelli, grid, ...)",
+            path.display(),
+            study.design.kind()
+        )));
+    }
     let file = out.unwrap_or_else(|| study.output.join("design.parquet"));
     if file.as_os_str().is_empty() {
         return Err(Fail::input(
@@ -31,7 +38,7 @@ pub(super) fn cmd_sample(path: &Path, out: Option<PathBuf>) -> Result<u8, Fail> 
         .map_err(Fail::input)?;
     let ch = runner::sample_chunk(&study, design.as_ref(), 0, 0..design.len());
     output::write_design(&file, &study, model.as_ref(), &ch)?;
-    eprintln!(
+    println!(
         "wrote {} ({} rows, {} design, {} varied inputs)",
         file.display(),
         design.len(),

@@ -4,6 +4,12 @@ use super::common::{Fail, load};
 use std::path::PathBuf;
 
 pub(super) fn cmd_validate(studies: &[PathBuf]) -> Result<u8, Fail> {
+    if studies.is_empty() {
+        return Err(Fail(
+            2,
+            "error: no study files given: grouser validate STUDY... (e.g. grouser validate studies/*.toml)".into(),
+        ));
+    }
     let mut bad = false;
     for p in studies {
         match load(p) {

@@ -2,14 +2,13 @@
 //! `morris.parquet`, `regression.parquet`, `dgsm.parquet`, `pce.parquet`, `active.parquet`
 //! with columns output, parameter, measure, estimate, ci_low, ci_high, n_used, method),
 //! `convergence.parquet`, `rankings.parquet` and `agreement.parquet`; reading a samples file
-//! back into the runner's plain columns; and the terminal ranking table.
+//! back into the runner's plain columns (the terminal tables are in `summary`).
 
 use super::{pl, read, write_atomic};
 use crate::model::Model;
 use crate::runner::analyze::{Evaluated, GlobalResults, Tidy};
 use crate::study::Study;
 use polars::prelude::*;
-use std::fmt::Write as _;
 use std::io;
 use std::path::Path;
 
@@ -229,67 +228,6 @@ pub fn write_global(
         written.push("agreement.parquet".into());
     }
     Ok(written)
-}
-
-/// The local-versus-global ranking table for one output, for the terminal.
-pub fn render_rankings(res: &GlobalResults, output: &str) -> String {
-    let measures: Vec<String> = {
-        let mut m: Vec<String> = Vec::new();
-        for r in res.rankings.iter().filter(|r| r.output == output) {
-            if !m.contains(&r.measure) {
-                m.push(r.measure.clone());
-            }
-        }
-        m
-    };
-    if measures.is_empty() {
-        return String::new();
-    }
-    let mut params: Vec<String> = Vec::new();
-    for r in res
-        .rankings
-        .iter()
-        .filter(|r| r.output == output && r.measure == measures[measures.len() - 1])
-    {
-        params.push(r.parameter.clone());
-    }
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "rankings for {output} (value [rank]); parameters ordered by {}",
-        measures[measures.len() - 1]
-    );
-    let _ = write!(s, "{:<10}", "parameter");
-    for m in &measures {
-        let _ = write!(s, " {:>22}", m);
-    }
-    let _ = writeln!(s);
-    for p in &params {
-        let _ = write!(s, "{p:<10}");
-        for m in &measures {
-            match res
-                .rankings
-                .iter()
-                .find(|r| r.output == output && &r.parameter == p && &r.measure == m)
-            {
-                Some(r) => {
-                    let _ = write!(s, " {:>17.3e} [{:>2}]", r.value, r.rank);
-                }
-                None => {
-                    let _ = write!(s, " {:>22}", "-");
-                }
-            }
-        }
-        let _ = writeln!(s);
-    }
-    for a in res.agreement.iter().filter(|a| a.output == output) {
-        let _ = writeln!(
-            s,
-            "  {} vs {}: Spearman {:.3}, Kendall {:.3}, top-3 overlap {:.2}",
-            a.measure_a, a.measure_b, a.spearman, a.kendall, a.top3_overlap
-        );
-    }
-    s
 }
 
 /// Outputs of an external model: a Parquet file with a `sample` column (integer, each

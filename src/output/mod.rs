@@ -13,6 +13,7 @@ pub mod checkpoint;
 pub mod files;
 pub mod global;
 pub mod lock;
+pub mod summary;
 pub mod table;
 pub mod tables;
 
@@ -269,6 +270,21 @@ fn write_parquet_temp(
 /// file, fsync, rename).
 pub fn write_file_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
     files::write_bytes_atomic(path, bytes).map(|_| ())
+}
+
+/// The `status` and `reason` columns of a samples file (only those two are read).
+pub fn read_status_reason(path: &Path) -> io::Result<(Vec<String>, Vec<Option<String>>)> {
+    let f = File::open(path).map_err(|e| io_kind_at("open", path, e))?;
+    let df = ParquetReader::new(f)
+        .with_columns(Some(vec!["status".into(), "reason".into()]))
+        .finish()
+        .map_err(pl)?;
+    let st = df.column("status").map_err(pl)?.str().map_err(pl)?;
+    let re = df.column("reason").map_err(pl)?.str().map_err(pl)?;
+    Ok((
+        st.iter().map(|v| v.unwrap_or("").to_string()).collect(),
+        re.iter().map(|v| v.map(str::to_string)).collect(),
+    ))
 }
 
 /// Read a Parquet file into a frame.
