@@ -274,6 +274,7 @@ fn capped(d: &DesignSpec) -> DesignSpec {
         DesignSpec::Grid { points } => DesignSpec::Grid {
             points: points.iter().map(|&p| p.min(8)).collect(),
         },
+        DesignSpec::List { n } => DesignSpec::List { n: n.min(32) },
         DesignSpec::Morris {
             trajectories,
             levels,

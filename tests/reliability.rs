@@ -172,7 +172,11 @@ fn damaged_copied_and_unrecorded_chunks_are_named_moved_aside_and_recomputed() {
             "chunk {c} moved aside, not deleted"
         );
     }
-    assert!(err.contains("(1280 resumed from checkpoints)"), "{err}");
+    let summary = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        summary.contains("; 1280 resumed from checkpoints"),
+        "{summary}"
+    );
     assert_eq!(bytes(&out.join("samples.parquet")), reference);
 }
 
@@ -392,7 +396,8 @@ fn fresh_deletes_only_the_files_the_manifest_names() {
         "{}",
         stderr(&o)
     );
-    assert!(stderr(&o).contains("(512 resumed"), "{}", stderr(&o));
+    let summary = String::from_utf8_lossy(&o.stdout);
+    assert!(summary.contains("; 512 resumed"), "{summary}");
     assert_eq!(bytes(&out.join("samples.parquet")), reference);
     // ... and another study's chunks without a manifest are neither mixed nor deleted.
     fs::remove_file(out.join("manifest.txt")).unwrap();
@@ -842,7 +847,11 @@ fn sigint_and_sigterm_print_one_line_remove_temp_files_and_exit_130_143() {
         let args: Vec<&str> = cmd.split_whitespace().skip(1).collect();
         let r = grouser(tmp.path(), &args);
         expect_code(&r, 0, "the printed resume command");
-        assert!(!stderr(&r).contains("(0 resumed"), "{}", stderr(&r));
+        let summary = String::from_utf8_lossy(&r.stdout);
+        assert!(
+            summary.contains(" resumed from checkpoints") && !summary.contains("; 0 resumed"),
+            "{summary}"
+        );
     }
 }
 
