@@ -148,17 +148,38 @@ struct Probe<'a> {
     x: Vec<f64>,
     out: Vec<f64>,
     count: u64,
+    /// Evaluations at the current parameter's recent values: (k, v's bits, outputs), so
+    /// that the differences of every output reuse one evaluation per point.
+    cache: Vec<(usize, u64, Result<Vec<f64>, Invalid>)>,
 }
 
 impl Probe<'_> {
     /// All outputs at x with parameter k set to v.
     fn at(&mut self, k: usize, v: f64) -> Result<&[f64], Invalid> {
-        let old = self.x[k];
-        self.x[k] = v;
-        self.count += 1;
-        let r = self.model.evaluate(&self.x, &mut self.out);
-        self.x[k] = old;
-        r.map(|_| &self.out[..])
+        let hit = self
+            .cache
+            .iter()
+            .position(|(ck, bits, _)| *ck == k && *bits == v.to_bits());
+        let i = match hit {
+            Some(i) => i,
+            None => {
+                let old = self.x[k];
+                self.x[k] = v;
+                self.count += 1;
+                let r = self.model.evaluate(&self.x, &mut self.out);
+                self.x[k] = old;
+                if self.cache.len() >= 16 || self.cache.first().is_some_and(|c| c.0 != k) {
+                    self.cache.clear();
+                }
+                self.cache
+                    .push((k, v.to_bits(), r.map(|_| self.out.clone())));
+                self.cache.len() - 1
+            }
+        };
+        match &self.cache[i].2 {
+            Ok(o) => Ok(&o[..]),
+            Err(e) => Err(e.clone()),
+        }
     }
 
     fn ok(&mut self, k: usize, v: f64) -> bool {
@@ -316,6 +337,7 @@ pub fn local_analysis(
         x: x.to_vec(),
         out: vec![0.0; m],
         count: 0,
+        cache: Vec::new(),
     };
     let mut rows = Vec::with_capacity(d * m);
     let mut ad = vec![0.0; m];

@@ -31,7 +31,10 @@ pub(super) fn cmd_local(path: &Path, out: Option<PathBuf>) -> Result<u8, Fail> {
     check_out(&root, "the output folder")?;
     let _lock = lock_folder(&root)?;
     let md = output::study_metadata_with_text(&study, model.as_ref(), 0);
-    output::tables::write_local(&root.join("local.parquet"), model.as_ref(), &r, md)?;
+    output::tables::write_local(&root.join("local.parquet"), model.as_ref(), &r, md.clone())?;
+    for f in super::timeline::local_tables(&study, model.as_ref(), &root, &md)? {
+        println!("wrote {}", root.join(f).display());
+    }
     println!(
         "wrote {} ({} rows, {} model evaluations)",
         root.join("local.parquet").display(),

@@ -20,6 +20,7 @@ mod reproduce;
 mod run;
 mod sample;
 mod signals;
+mod timeline;
 mod validate;
 
 /// The exit-code contract, the same for every command (README, "Exit codes").

@@ -442,6 +442,19 @@ pub(super) fn finish_outputs(
         }
         println!("wrote {}", files.join(", "));
     }
+    if plan.n_chunks > 0 && !study.run.trajectory_times.is_empty() {
+        for name in super::timeline::FILES {
+            record_output(manifest, root, name)?;
+        }
+        let files = super::timeline::run_tables(study, model, root, &md)?;
+        manifest
+            .outputs
+            .retain(|n| !super::timeline::FILES.contains(&n.as_str()) || files.contains(n));
+        manifest.write(&root.join("manifest.txt"))?;
+        if !files.is_empty() {
+            println!("wrote {}", files.join(", "));
+        }
+    }
     progress.done();
     Ok(())
 }

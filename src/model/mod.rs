@@ -133,6 +133,10 @@ pub trait Model: Send + Sync {
         let _ = (x, k, times, out, records);
         None
     }
+    /// Outputs that are indicators (0 or 1: an event happened), reported as probabilities.
+    fn indicators(&self) -> &'static [usize] {
+        &[]
+    }
     /// How the outputs depend on parameter `k` near `x`.
     fn smoothness(&self, x: &[f64], k: usize) -> Smoothness {
         let _ = (x, k);

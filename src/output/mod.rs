@@ -16,6 +16,7 @@ pub mod lock;
 pub mod summary;
 pub mod table;
 pub mod tables;
+pub mod timeline;
 
 use crate::model::Model;
 use crate::runner::{ChunkResult, ChunkStore, Plan};
@@ -360,30 +361,26 @@ pub fn chunk_frame(study: &Study, model: &dyn Model, ch: &ChunkResult) -> io::Re
     DataFrame::new(n, cols).map_err(pl)
 }
 
-/// The frame of one chunk's trajectory records.
+/// The frame of one chunk's trajectory records: sample, t_s and the study's trajectory
+/// columns (`runner::trajectory_columns`) with units in their names.
 pub fn trajectory_frame(
     study: &Study,
     model: &dyn Model,
     ch: &ChunkResult,
 ) -> io::Result<DataFrame> {
-    let n = ch.trajectory.len();
+    let tr = &ch.trajectory;
     let mut cols: Vec<Column> = vec![
-        Column::new(
-            "sample".into(),
-            ch.trajectory.iter().map(|r| r.0).collect::<Vec<u64>>(),
-        ),
-        Column::new(
-            "t_s".into(),
-            ch.trajectory.iter().map(|r| r.1).collect::<Vec<f64>>(),
-        ),
+        Column::new("sample".into(), tr.sample.clone()),
+        Column::new("t_s".into(), tr.t.clone()),
     ];
-    for (j, &k) in study.outputs.iter().enumerate() {
-        cols.push(Column::new(
-            model.outputs()[k].column().as_str().into(),
-            ch.trajectory.iter().map(|r| r.2[j]).collect::<Vec<f64>>(),
-        ));
+    let specs = model.trajectory_columns();
+    for (&j, v) in crate::runner::trajectory_columns(study, model)
+        .iter()
+        .zip(&tr.values)
+    {
+        cols.push(Column::new(specs[j].column().as_str().into(), v.clone()));
     }
-    DataFrame::new(n, cols).map_err(pl)
+    DataFrame::new(tr.len(), cols).map_err(pl)
 }
 
 /// A chunk that failed verification on resume, and where it was moved.

@@ -10,6 +10,7 @@
 //! final files with row groups that do not depend on the chunk size either.
 
 pub mod analyze;
+pub mod timeline;
 
 use crate::model::Model;
 use crate::sampling::designs::{Block, Design};
@@ -36,8 +37,53 @@ pub struct ChunkResult {
     pub outputs: Vec<Vec<Option<f64>>>,
     pub status: Vec<&'static str>,
     pub reason: Vec<Option<String>>,
-    /// Trajectory records: (sample, t, kept outputs at t), for ok rows.
-    pub trajectory: Vec<(u64, f64, Vec<f64>)>,
+    /// Trajectory records of the ok rows.
+    pub trajectory: Trajectory,
+}
+
+/// Trajectory records of a chunk: one record per (ok row, record time), column-major over
+/// the study's trajectory columns (`trajectory_columns`).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Trajectory {
+    pub sample: Vec<u64>,
+    pub t: Vec<f64>,
+    /// One column per selected trajectory column.
+    pub values: Vec<Vec<f64>>,
+}
+
+impl Trajectory {
+    fn new(columns: usize) -> Self {
+        Trajectory {
+            sample: Vec::new(),
+            t: Vec::new(),
+            values: vec![Vec::new(); columns],
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.sample.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.sample.is_empty()
+    }
+}
+
+/// The trajectory columns a study records, as positions in `model.trajectory_columns()`:
+/// every column that is not one of the model's outputs (states, per-wheel quantities),
+/// and those that are outputs only when the study keeps that output.
+pub fn trajectory_columns(study: &Study, model: &dyn Model) -> Vec<usize> {
+    let outputs = model.outputs();
+    model
+        .trajectory_columns()
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| match outputs.iter().position(|o| o.key == c.key) {
+            Some(k) => study.outputs.contains(&k),
+            None => true,
+        })
+        .map(|(j, _)| j)
+        .collect()
 }
 
 impl ChunkResult {
@@ -65,21 +111,34 @@ pub fn evaluate_chunk(
         outputs: vec![Vec::with_capacity(len); study.outputs.len()],
         status: Vec::with_capacity(len),
         reason: Vec::with_capacity(len),
-        trajectory: Vec::new(),
+        trajectory: Trajectory::default(),
     };
+    let times = &study.run.trajectory_times;
+    let tcols = if times.is_empty() {
+        Vec::new()
+    } else {
+        trajectory_columns(study, model)
+    };
+    res.trajectory = Trajectory::new(tcols.len());
+    let ncols = model.trajectory_columns().len();
+    let mut records: Vec<f64> = Vec::new();
     let mut u = vec![0.0; design.dim()];
     let mut x = vec![0.0; np];
     let mut y = vec![0.0; all_out];
     for i in rows {
         design.point(i, &mut u);
         res.block.push(design.block(i));
+        records.clear();
         let outcome = study
             .point(&u, &mut x)
             .map_err(|e| (STATUS_DERIVED, e))
             .and_then(|_| {
-                model
-                    .evaluate(&x, &mut y)
-                    .map_err(|e| (e.status(), e.to_string()))
+                if times.is_empty() {
+                    model.evaluate(&x, &mut y)
+                } else {
+                    model.evaluate_trajectory(&x, times, &mut y, &mut records)
+                }
+                .map_err(|e| (e.status(), e.to_string()))
             });
         for (col, v) in res.params.iter_mut().zip(&x) {
             col.push(*v);
@@ -91,10 +150,12 @@ pub fn evaluate_chunk(
                 }
                 res.status.push(STATUS_OK);
                 res.reason.push(None);
-                for &t in &study.run.trajectory_times {
-                    if let Some(Ok(())) = model.evaluate_at(&x, t, &mut y) {
-                        res.trajectory
-                            .push((i, t, study.outputs.iter().map(|&k| y[k]).collect()));
+                let tr = &mut res.trajectory;
+                for (r, &t) in records.chunks_exact(ncols.max(1)).zip(times) {
+                    tr.sample.push(i);
+                    tr.t.push(t);
+                    for (col, &j) in tr.values.iter_mut().zip(&tcols) {
+                        col.push(r[j]);
                     }
                 }
             }
@@ -287,7 +348,7 @@ pub fn sample_chunk(
         outputs: Vec::new(),
         status: Vec::with_capacity(len),
         reason: Vec::with_capacity(len),
-        trajectory: Vec::new(),
+        trajectory: Trajectory::default(),
     };
     let mut u = vec![0.0; design.dim()];
     let mut x = vec![0.0; np];

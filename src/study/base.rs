@@ -43,7 +43,9 @@ pub(super) fn check_base_point(
 }
 
 /// Parse `[base]` and assemble the base point. Diagnostics of the set files themselves go to
-/// `extra_diags`; `None` when the base is incomplete (the reason is reported).
+/// `extra_diags`; `None` when the base is incomplete (the reason is reported). Rover sets
+/// that declare a wheel count add it to `wheels` with their span in `sets = [...]`.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn parse(
     src: &mut Source<'_>,
     top: &mut Table<'_, '_>,
@@ -52,6 +54,7 @@ pub(super) fn parse(
     registry: Registry,
     hasher: &mut Sha256,
     extra_diags: &mut Vec<Diagnostic>,
+    wheels: &mut Vec<(u64, std::ops::Range<usize>, String)>,
 ) -> Option<ParamSet> {
     let mut entries: Vec<(String, f64, Option<f64>, String)> = Vec::new();
     let mut base_span = 0..0;
@@ -77,6 +80,9 @@ pub(super) fn parse(
                         hasher.update(settext.as_bytes());
                         match sets::parse_set(&p, &settext, registry) {
                             Ok(set) => {
+                                if let Some(w) = set.wheels {
+                                    wheels.push((w, span.clone(), f.clone()));
+                                }
                                 for v in set.values {
                                     entries.push((v.key, v.value, v.sd, v.provenance));
                                 }

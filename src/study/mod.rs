@@ -15,6 +15,7 @@ pub mod diag;
 pub mod expr;
 mod model;
 mod outputs;
+mod rover;
 mod run;
 pub mod sets;
 mod vary;
@@ -288,8 +289,9 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
         seed,
         output,
     } = parse_header(&mut src, &mut top, path);
-    let model = model::parse(&mut src, &mut top);
+    let mut model = model::parse(&mut src, &mut top);
     let registry = model.build().registry();
+    let mut declared_wheels = Vec::new();
     let base = base::parse(
         &mut src,
         &mut top,
@@ -298,7 +300,9 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
         registry,
         &mut hasher,
         &mut extra_diags,
+        &mut declared_wheels,
     );
+    rover::reconcile_wheels(&mut src, &top, &mut model, &declared_wheels);
     let allow_outside = run::allow_outside_domain(&top);
     let (inputs, constants) = vary::parse(
         &mut src,

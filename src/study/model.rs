@@ -5,6 +5,7 @@ use super::choice;
 use super::diag::{Source, Table};
 use crate::model::Model;
 use crate::model::paper::{GrouserCount, PaperModel, PaperOptions, Projection, ShearDisplacement};
+use crate::model::rover::{RoverModel, RoverOptions};
 use crate::model::testfns::{GFunction, Ishigami, Linear};
 use crate::model::wong_reece::{Sidewall, WongReeceModel, WongReeceOptions};
 use crate::params::wong::{SinkageInput, SlipInput, SoilForm};
@@ -14,6 +15,7 @@ use crate::params::wong::{SinkageInput, SlipInput, SoilForm};
 pub enum ModelSpec {
     Paper(PaperOptions),
     WongReece(WongReeceOptions),
+    Rover(RoverOptions),
     Ishigami,
     GFunction,
     Linear,
@@ -22,6 +24,7 @@ pub enum ModelSpec {
 pub const MODEL_NAMES: &[&str] = &[
     "paper-2023",
     "wong-reece",
+    "rover",
     "ishigami",
     "g-function",
     "linear",
@@ -32,6 +35,7 @@ impl ModelSpec {
         match self {
             ModelSpec::Paper(o) => Box::new(PaperModel::new(o.clone())),
             ModelSpec::WongReece(o) => Box::new(WongReeceModel::new(o.clone())),
+            ModelSpec::Rover(o) => Box::new(RoverModel::new(o.clone())),
             ModelSpec::Ishigami => Box::new(Ishigami::default()),
             ModelSpec::GFunction => Box::new(GFunction::default()),
             ModelSpec::Linear => Box::new(Linear::default()),
@@ -70,148 +74,13 @@ pub(super) fn parse(src: &mut Source<'_>, top: &mut Table<'_, '_>) -> ModelSpec 
             ];
             match mname.as_deref() {
                 Some("paper-2023") | None => {
-                    let mut o = PaperOptions::default();
-                    if let Some((p, _)) =
-                        choice(src, &mut t, "preset", &["literal", "best-supported"])
-                    {
-                        o = if p == "literal" {
-                            PaperOptions::literal()
-                        } else {
-                            PaperOptions::best_supported()
-                        };
-                    }
-                    if let Some((v, _)) =
-                        choice(src, &mut t, "projection", &["none", "sin-theta-max"])
-                    {
-                        o.projection = if v == "none" {
-                            Projection::None
-                        } else {
-                            Projection::SinThetaMax
-                        };
-                    }
-                    if let Some((v, _)) = choice(
-                        src,
-                        &mut t,
-                        "shear_displacement",
-                        &["printed", "slip-factor"],
-                    ) {
-                        o.shear_displacement = if v == "printed" {
-                            ShearDisplacement::Printed
-                        } else {
-                            ShearDisplacement::SlipFactor
-                        };
-                    }
-                    if let Some((v, _)) = t.boolean(src, "grouser_cohesion") {
-                        o.grouser_cohesion = v;
-                    }
-                    if let Some((v, _)) =
-                        choice(src, &mut t, "grouser_count", &["ceil", "fractional"])
-                    {
-                        o.grouser_count = if v == "ceil" {
-                            GrouserCount::Ceil
-                        } else {
-                            GrouserCount::Fractional
-                        };
-                    }
-                    if let Some((v, span)) = t.unsigned(src, "wheels") {
-                        if v == 0 || v > 64 {
-                            src.error(
-                                span,
-                                "model.wheels",
-                                format!("wheels must be between 1 and 64, got {v}"),
-                                "give the number of identical wheels, e.g. 4",
-                            );
-                        } else {
-                            o.wheels = v as u32;
-                        }
-                    }
-                    if let Some((v, span)) = t.number(src, "time") {
-                        if v <= 0.0 {
-                            src.error(
-                                span,
-                                "model.time",
-                                format!("time must be > 0 s, got {v}"),
-                                "give the propagation time T in seconds, e.g. 1.0",
-                            );
-                        } else {
-                            o.time = v;
-                        }
-                    }
-                    if let Some(n) =
-                        nodes_option(src, &mut t, crate::model::paper::DEFAULT_NODES, 2e-8)
-                    {
-                        o.nodes = n;
-                    }
-                    if let Some((v, _)) = t.number(src, "grouser_angle") {
-                        o.grouser_angle = v;
-                    }
-                    if let Some(mut w) = t.table(src, "weights") {
-                        for (k, slot) in [
-                            ("normal", &mut o.weights.normal),
-                            ("shear", &mut o.weights.shear),
-                            ("grouser", &mut o.weights.grouser),
-                        ] {
-                            if let Some((v, _)) = w.number(src, k) {
-                                *slot = v;
-                            }
-                        }
-                        w.finish(src, &["normal", "shear", "grouser"]);
-                    }
-                    model = ModelSpec::Paper(o);
+                    model = ModelSpec::Paper(paper_options(src, &mut t));
                     let mut known = vec!["name"];
                     known.extend(paper_keys);
                     t.finish(src, &known);
                 }
                 Some("wong-reece") => {
-                    let mut o = WongReeceOptions::default();
-                    if let Some((v, _)) =
-                        choice(src, &mut t, "form", &["bekker", "reece", "reece-k"])
-                    {
-                        o.form = SoilForm::from_tag(&v).unwrap_or(SoilForm::Reece);
-                    }
-                    if let Some((v, _)) = choice(src, &mut t, "slip", &["ratio", "kinematic"]) {
-                        o.slip = if v == "ratio" {
-                            SlipInput::Ratio
-                        } else {
-                            SlipInput::Kinematic
-                        };
-                    }
-                    if let Some((v, _)) = choice(src, &mut t, "sinkage", &["entry-angle", "load"]) {
-                        o.sinkage = if v == "load" {
-                            SinkageInput::Load
-                        } else {
-                            SinkageInput::EntryAngle
-                        };
-                    }
-                    if let Some((v, _)) = t.boolean(src, "grouser_thrust") {
-                        o.grouser_thrust = v;
-                    }
-                    if let Some((v, _)) =
-                        choice(src, &mut t, "sidewall", &["off", "sin-beta", "ishigami"])
-                    {
-                        o.sidewall = match v.as_str() {
-                            "off" => Sidewall::Off,
-                            "ishigami" => Sidewall::Ishigami,
-                            _ => Sidewall::SinBeta,
-                        };
-                    }
-                    if let Some(n) =
-                        nodes_option(src, &mut t, crate::model::wong_reece::DEFAULT_NODES, 1e-9)
-                    {
-                        o.nodes = n;
-                    }
-                    if let Some((v, span)) = t.number(src, "max_entry_angle") {
-                        if !(v > 0.0 && v <= std::f64::consts::FRAC_PI_2) {
-                            src.error(
-                                span,
-                                "model.max_entry_angle",
-                                format!("max_entry_angle must be in (0, π/2], got {v}"),
-                                "give an angle in rad, e.g. 1.0",
-                            );
-                        } else {
-                            o.max_entry_angle = v;
-                        }
-                    }
+                    let o = wong_options(src, &mut t);
                     for k in paper_keys {
                         if let Some(v) = t.raw(k) {
                             src.error(
@@ -236,6 +105,9 @@ pub(super) fn parse(src: &mut Source<'_>, top: &mut Table<'_, '_>) -> ModelSpec 
                             "max_entry_angle",
                         ],
                     );
+                }
+                Some("rover") => {
+                    model = ModelSpec::Rover(super::rover::parse(src, &mut t));
                 }
                 Some(other) => {
                     model = match other {
@@ -265,6 +137,133 @@ pub(super) fn parse(src: &mut Source<'_>, top: &mut Table<'_, '_>) -> ModelSpec 
         ),
     }
     model
+}
+
+/// The options of `paper-2023` in a table (`[model]`, or a rover's `[model.wheel]`).
+pub(super) fn paper_options(src: &mut Source<'_>, t: &mut Table<'_, '_>) -> PaperOptions {
+    let mut o = PaperOptions::default();
+    if let Some((p, _)) = choice(src, t, "preset", &["literal", "best-supported"]) {
+        o = if p == "literal" {
+            PaperOptions::literal()
+        } else {
+            PaperOptions::best_supported()
+        };
+    }
+    if let Some((v, _)) = choice(src, t, "projection", &["none", "sin-theta-max"]) {
+        o.projection = if v == "none" {
+            Projection::None
+        } else {
+            Projection::SinThetaMax
+        };
+    }
+    if let Some((v, _)) = choice(src, t, "shear_displacement", &["printed", "slip-factor"]) {
+        o.shear_displacement = if v == "printed" {
+            ShearDisplacement::Printed
+        } else {
+            ShearDisplacement::SlipFactor
+        };
+    }
+    if let Some((v, _)) = t.boolean(src, "grouser_cohesion") {
+        o.grouser_cohesion = v;
+    }
+    if let Some((v, _)) = choice(src, t, "grouser_count", &["ceil", "fractional"]) {
+        o.grouser_count = if v == "ceil" {
+            GrouserCount::Ceil
+        } else {
+            GrouserCount::Fractional
+        };
+    }
+    if let Some((v, span)) = t.unsigned(src, "wheels") {
+        if v == 0 || v > 64 {
+            src.error(
+                span,
+                "model.wheels",
+                format!("wheels must be between 1 and 64, got {v}"),
+                "give the number of identical wheels, e.g. 4",
+            );
+        } else {
+            o.wheels = v as u32;
+        }
+    }
+    if let Some((v, span)) = t.number(src, "time") {
+        if v <= 0.0 {
+            src.error(
+                span,
+                "model.time",
+                format!("time must be > 0 s, got {v}"),
+                "give the propagation time T in seconds, e.g. 1.0",
+            );
+        } else {
+            o.time = v;
+        }
+    }
+    if let Some(n) = nodes_option(src, t, crate::model::paper::DEFAULT_NODES, 2e-8) {
+        o.nodes = n;
+    }
+    if let Some((v, _)) = t.number(src, "grouser_angle") {
+        o.grouser_angle = v;
+    }
+    if let Some(mut w) = t.table(src, "weights") {
+        for (k, slot) in [
+            ("normal", &mut o.weights.normal),
+            ("shear", &mut o.weights.shear),
+            ("grouser", &mut o.weights.grouser),
+        ] {
+            if let Some((v, _)) = w.number(src, k) {
+                *slot = v;
+            }
+        }
+        w.finish(src, &["normal", "shear", "grouser"]);
+    }
+    o
+}
+
+/// The options of `wong-reece` in a table (`[model]`, or a rover's `[model.wheel]`).
+pub(super) fn wong_options(src: &mut Source<'_>, t: &mut Table<'_, '_>) -> WongReeceOptions {
+    let mut o = WongReeceOptions::default();
+    if let Some((v, _)) = choice(src, t, "form", &["bekker", "reece", "reece-k"]) {
+        o.form = SoilForm::from_tag(&v).unwrap_or(SoilForm::Reece);
+    }
+    if let Some((v, _)) = choice(src, t, "slip", &["ratio", "kinematic"]) {
+        o.slip = if v == "ratio" {
+            SlipInput::Ratio
+        } else {
+            SlipInput::Kinematic
+        };
+    }
+    if let Some((v, _)) = choice(src, t, "sinkage", &["entry-angle", "load"]) {
+        o.sinkage = if v == "load" {
+            SinkageInput::Load
+        } else {
+            SinkageInput::EntryAngle
+        };
+    }
+    if let Some((v, _)) = t.boolean(src, "grouser_thrust") {
+        o.grouser_thrust = v;
+    }
+    if let Some((v, _)) = choice(src, t, "sidewall", &["off", "sin-beta", "ishigami"]) {
+        o.sidewall = match v.as_str() {
+            "off" => Sidewall::Off,
+            "ishigami" => Sidewall::Ishigami,
+            _ => Sidewall::SinBeta,
+        };
+    }
+    if let Some(n) = nodes_option(src, t, crate::model::wong_reece::DEFAULT_NODES, 1e-9) {
+        o.nodes = n;
+    }
+    if let Some((v, span)) = t.number(src, "max_entry_angle") {
+        if !(v > 0.0 && v <= std::f64::consts::FRAC_PI_2) {
+            src.error(
+                span,
+                "model.max_entry_angle",
+                format!("max_entry_angle must be in (0, π/2], got {v}"),
+                "give an angle in rad, e.g. 1.0",
+            );
+        } else {
+            o.max_entry_angle = v;
+        }
+    }
+    o
 }
 
 /// The `nodes` option of a wheel model (2 to 1000 Gauss-Legendre nodes per region).

@@ -455,6 +455,10 @@ impl Model for RoverModel {
         Some(self.derivative_run(x, k, times, out, records))
     }
 
+    fn indicators(&self) -> &'static [usize] {
+        &[out::REACHED, out::STUCK, out::TIPPED]
+    }
+
     fn smoothness(&self, _x: &[f64], k: usize) -> Smoothness {
         let ceil = matches!(&self.options.contact, ContactOptions::Paper(o) if o.grouser_count == GrouserCount::Ceil);
         if ceil && k == self.layout.ix.n_g {

@@ -1,0 +1,206 @@
+//! Tables of sensitivities along the trajectory: `sobol_t.parquet` (S1(t), ST(t) per
+//! output and record time), `local_t.parquet` (AD derivatives at the base point per output,
+//! record time and parameter) and `probabilities.parquet` (indicator outputs as
+//! probabilities with Wilson intervals, at the end and along the traverse); reading the
+//! records they are computed from.
+
+use super::{pl, read, write_atomic};
+use crate::model::Model;
+use crate::runner::timeline::{Probability, Records, TimeDerivative, TimeIndex};
+use crate::study::Study;
+use polars::prelude::*;
+use std::io;
+use std::path::Path;
+
+fn f64_col(df: &DataFrame, name: &str) -> io::Result<Vec<f64>> {
+    let c = df.column(name).map_err(pl)?.f64().map_err(pl)?;
+    Ok(c.iter().map(|v| v.unwrap_or(f64::NAN)).collect())
+}
+
+/// The kept outputs that the model records along its trajectory, as (key, column name).
+pub fn recorded_outputs(study: &Study, model: &dyn Model) -> Vec<(String, String)> {
+    let cols = model.trajectory_columns();
+    study
+        .outputs
+        .iter()
+        .filter_map(|&k| {
+            let key = model.outputs()[k].key;
+            cols.iter()
+                .find(|c| c.key == key)
+                .map(|c| (key.to_string(), c.column()))
+        })
+        .collect()
+}
+
+/// Read the records of the recorded kept outputs from a trajectories file.
+pub fn read_records(path: &Path, study: &Study, model: &dyn Model) -> io::Result<Records> {
+    let df = read(path)?;
+    let sample = df
+        .column("sample")
+        .map_err(pl)?
+        .u64()
+        .map_err(pl)?
+        .iter()
+        .map(|v| v.unwrap_or(u64::MAX))
+        .collect();
+    let t = f64_col(&df, "t_s")?;
+    let columns = recorded_outputs(study, model)
+        .into_iter()
+        .map(|(key, col)| Ok((key, f64_col(&df, &col)?)))
+        .collect::<io::Result<Vec<_>>>()?;
+    Ok(Records { sample, t, columns })
+}
+
+/// Which rows of a samples file are independent samples of the design (for a Saltelli
+/// design the A rows: B, AB_i and BA_i rows reuse their coordinates), which are ok, and
+/// the kept outputs' values.
+pub fn read_samples(
+    path: &Path,
+    study: &Study,
+    model: &dyn Model,
+) -> io::Result<(Vec<bool>, Vec<bool>, Vec<Vec<f64>>)> {
+    let df = read(path)?;
+    let independent = df
+        .column("block")
+        .map_err(pl)?
+        .str()
+        .map_err(pl)?
+        .iter()
+        .map(|b| {
+            let b = b.unwrap_or("");
+            !(b == "B" || b.starts_with("AB_") || b.starts_with("BA_"))
+        })
+        .collect();
+    let st = df.column("status").map_err(pl)?.str().map_err(pl)?;
+    let valid = st
+        .iter()
+        .map(|s| s == Some(crate::runner::STATUS_OK))
+        .collect();
+    let values = study
+        .outputs
+        .iter()
+        .map(|&k| f64_col(&df, &model.outputs()[k].column()))
+        .collect::<io::Result<Vec<_>>>()?;
+    Ok((independent, valid, values))
+}
+
+/// Write `sobol_t.parquet`.
+pub fn write_time_indices(
+    path: &Path,
+    rows: &[TimeIndex],
+    md: &[(String, String)],
+) -> io::Result<()> {
+    let mut df = DataFrame::new(
+        rows.len(),
+        vec![
+            Column::new(
+                "output".into(),
+                rows.iter().map(|r| r.output.clone()).collect::<Vec<_>>(),
+            ),
+            Column::new("t_s".into(), rows.iter().map(|r| r.t).collect::<Vec<_>>()),
+            Column::new(
+                "parameter".into(),
+                rows.iter().map(|r| r.parameter.clone()).collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "index".into(),
+                rows.iter().map(|r| r.index.clone()).collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "estimate".into(),
+                rows.iter().map(|r| r.estimate).collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "ci_low".into(),
+                rows.iter()
+                    .map(|r| r.ci_low.is_finite().then_some(r.ci_low))
+                    .collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "ci_high".into(),
+                rows.iter()
+                    .map(|r| r.ci_high.is_finite().then_some(r.ci_high))
+                    .collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "n_used".into(),
+                rows.iter().map(|r| r.n_used).collect::<Vec<_>>(),
+            ),
+        ],
+    )
+    .map_err(pl)?;
+    write_atomic(path, &mut df, Some(md.to_vec()))
+}
+
+/// Write `local_t.parquet`.
+pub fn write_time_derivatives(
+    path: &Path,
+    rows: &[TimeDerivative],
+    md: &[(String, String)],
+) -> io::Result<()> {
+    let mut df = DataFrame::new(
+        rows.len(),
+        vec![
+            Column::new(
+                "output".into(),
+                rows.iter().map(|r| r.output.clone()).collect::<Vec<_>>(),
+            ),
+            Column::new("t_s".into(), rows.iter().map(|r| r.t).collect::<Vec<_>>()),
+            Column::new(
+                "parameter".into(),
+                rows.iter().map(|r| r.parameter.clone()).collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "derivative".into(),
+                rows.iter().map(|r| r.derivative).collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "elasticity".into(),
+                rows.iter().map(|r| r.elasticity).collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "uncertainty_contribution".into(),
+                rows.iter().map(|r| r.contribution).collect::<Vec<_>>(),
+            ),
+        ],
+    )
+    .map_err(pl)?;
+    write_atomic(path, &mut df, Some(md.to_vec()))
+}
+
+/// Write `probabilities.parquet`.
+pub fn write_probabilities(
+    path: &Path,
+    rows: &[Probability],
+    md: &[(String, String)],
+) -> io::Result<()> {
+    let mut df = DataFrame::new(
+        rows.len(),
+        vec![
+            Column::new(
+                "output".into(),
+                rows.iter().map(|r| r.output.clone()).collect::<Vec<_>>(),
+            ),
+            Column::new("t_s".into(), rows.iter().map(|r| r.t).collect::<Vec<_>>()),
+            Column::new(
+                "estimate".into(),
+                rows.iter().map(|r| r.estimate).collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "ci_low".into(),
+                rows.iter().map(|r| r.ci_low).collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "ci_high".into(),
+                rows.iter().map(|r| r.ci_high).collect::<Vec<_>>(),
+            ),
+            Column::new("n".into(), rows.iter().map(|r| r.n).collect::<Vec<_>>()),
+            Column::new(
+                "events".into(),
+                rows.iter().map(|r| r.events).collect::<Vec<_>>(),
+            ),
+        ],
+    )
+    .map_err(pl)?;
+    write_atomic(path, &mut df, Some(md.to_vec()))
+}
