@@ -442,11 +442,15 @@ pub(super) fn finish_outputs(
         }
         println!("wrote {}", files.join(", "));
     }
-    if plan.n_chunks > 0 && !study.run.trajectory_times.is_empty() {
+    if !study.run.trajectory_times.is_empty() {
         for name in super::timeline::FILES {
             record_output(manifest, root, name)?;
         }
-        let files = super::timeline::run_tables(study, model, root, &md)?;
+        let files = if plan.n_chunks > 0 {
+            super::timeline::run_tables(study, model, root, &md)?
+        } else {
+            super::timeline::local_tables(study, model, root, &md)?
+        };
         manifest
             .outputs
             .retain(|n| !super::timeline::FILES.contains(&n.as_str()) || files.contains(n));

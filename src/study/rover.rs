@@ -7,7 +7,9 @@ use super::choice;
 use super::diag::{Source, Table};
 use super::model::{paper_options, wong_options};
 use crate::model::rover::integrate::{MAX_STEPS, Method};
-use crate::model::rover::{ContactOptions, DEFAULT_DT, RoverOptions, WHEEL_COUNTS};
+use crate::model::rover::{
+    ContactOptions, DEFAULT_CONTACT_NODES, DEFAULT_DT, DEFAULT_METHOD, RoverOptions, WHEEL_COUNTS,
+};
 use crate::model::wong_reece::WongReeceOptions;
 use crate::params::rover::{AngleMode, ContactKind, DriveKind, SlipMode, Variant, Vertical};
 use crate::params::wong::SoilForm;
@@ -132,7 +134,7 @@ pub(super) fn parse(src: &mut Source<'_>, t: &mut Table<'_, '_>) -> RoverOptions
         o.t_end = v;
     }
     let adaptive =
-        matches!(choice(src, t, "integrator", &["rk4", "dopri5"]), Some((v, _)) if v == "dopri5");
+        !matches!(choice(src, t, "integrator", &["rk4", "dopri5"]), Some((v, _)) if v == "rk4");
     if adaptive {
         if let Some(v) = t.raw("dt") {
             src.error(
@@ -142,8 +144,15 @@ pub(super) fn parse(src: &mut Source<'_>, t: &mut Table<'_, '_>) -> RoverOptions
                 "remove it, or set rtol/atol/h_max",
             );
         }
-        let mut rtol = 1e-6;
-        let mut atol = 1e-9;
+        let Method::Dopri5 {
+            mut rtol,
+            mut atol,
+            h_max: default_h_max,
+            h_init,
+        } = DEFAULT_METHOD
+        else {
+            unreachable!("the default method is adaptive")
+        };
         if let Some((v, span)) = t.number(src, "rtol") {
             if v > 0.0 && v < 0.1 {
                 rtol = v;
@@ -159,12 +168,13 @@ pub(super) fn parse(src: &mut Source<'_>, t: &mut Table<'_, '_>) -> RoverOptions
         if let Some(v) = positive(src, t, "atol", "an absolute tolerance", "1e-9") {
             atol = v;
         }
-        let h_max = positive(src, t, "h_max", "the largest step in s", "0.05").unwrap_or(0.05);
+        let h_max =
+            positive(src, t, "h_max", "the largest step in s", "0.1").unwrap_or(default_h_max);
         o.method = Method::Dopri5 {
             rtol,
             atol,
             h_max,
-            h_init: 1e-4,
+            h_init,
         };
     } else {
         for k in ["rtol", "atol", "h_max"] {
@@ -301,8 +311,18 @@ pub(super) fn parse(src: &mut Source<'_>, t: &mut Table<'_, '_>) -> RoverOptions
                         );
                     }
                 }
+                let nodes_given = w.raw("nodes").is_some();
                 let opts = wong_options(src, &mut w);
-                o.contact = ContactOptions::WongReece(WongReeceOptions { form, ..opts });
+                let nodes = if nodes_given {
+                    opts.nodes
+                } else {
+                    DEFAULT_CONTACT_NODES
+                };
+                o.contact = ContactOptions::WongReece(WongReeceOptions {
+                    form,
+                    nodes,
+                    ..opts
+                });
                 w.finish(
                     src,
                     &[

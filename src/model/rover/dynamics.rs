@@ -304,6 +304,16 @@ impl<C: Contact, T: Scalar> Rover<'_, C, T> {
         mut defl_rate: Option<&mut [T]>,
     ) -> Result<Totals<T>, Invalid> {
         let fr = Frame::new(y);
+        if !(fr.s_ax.re() > 1e-6) {
+            return Err(Invalid::Domain {
+                key: "t_end",
+                value: t,
+                requirement: format!(
+                    "the wheel axles stand vertical at t = {t:.4} s (the rover lies on its side, state {:?}): the traverse left the range the model describes",
+                    y.iter().map(|v| v.re()).collect::<Vec<_>>()
+                ),
+            });
+        }
         let (v, omega_w, a, d, t_x, t_y) = (fr.v, fr.omega_w, fr.a, fr.d, fr.t_x, fr.t_y);
         let e_z = V3::new(T::zero(), T::zero(), T::one());
         let r_w = self.r_w;
@@ -364,6 +374,18 @@ impl<C: Contact, T: Scalar> Rover<'_, C, T> {
                 }
                 (None, None) => unreachable!("a rover has fixed or relaxed slip"),
             };
+            if !(slip.re().is_finite() && beta.re().is_finite() && sinkage.re().is_finite()) {
+                return Err(Invalid::Domain {
+                    key: "t_end",
+                    value: t,
+                    requirement: format!(
+                        "the state of wheel {i} stopped being finite at t = {t:.4} s (slip {}, slip angle {}, sinkage {}): the traverse left the range the model describes",
+                        slip.re(),
+                        beta.re(),
+                        sinkage.re()
+                    ),
+                });
+            }
             let in_contact = sinkage.re() > 0.0;
             let f = if in_contact {
                 self.contact.forces(

@@ -68,8 +68,16 @@ enum Dense<'a, T> {
 }
 
 impl<T: Scalar> StepView<'_, T> {
-    /// The solution at `t` ∈ [t0, t1] into `out`.
+    /// The solution at `t` ∈ [t0, t1] into `out` (the step's end values exactly at t0 and t1).
     pub fn interpolate(&self, t: f64, out: &mut [T]) {
+        if t == self.t1 {
+            out.copy_from_slice(self.y1);
+            return;
+        }
+        if t == self.t0 {
+            out.copy_from_slice(self.y0);
+            return;
+        }
         let h = self.t1 - self.t0;
         let th = if h > 0.0 { (t - self.t0) / h } else { 1.0 };
         match &self.dense {
@@ -314,7 +322,9 @@ fn dopri5<T: Scalar, S: OdeSystem<T>>(
                 ),
             });
         }
-        {
+        // The stages; a stage that fails (a state outside the model's domain, reached
+        // only because the step is too long) rejects the step like a large error.
+        let stages = (|| -> Result<(), Invalid> {
             let [k1, k2, k3, k4, k5, k6, k7] = &mut k;
             axpy(&mut tmp, y, &[(A21, k1)], h);
             sys.rhs(t + C2 * h, &tmp, k2)?;
@@ -342,7 +352,16 @@ fn dopri5<T: Scalar, S: OdeSystem<T>>(
                 &[(A71, k1), (A73, k3), (A74, k4), (A75, k5), (A76, k6)],
                 h,
             );
-            sys.rhs(t + h, &y1, k7)?;
+            sys.rhs(t + h, &y1, k7)
+        })();
+        if let Err(e) = stages {
+            stats.rejected += 1;
+            h *= 0.25;
+            last_rejected = true;
+            if h <= 1e-12 * t.abs().max(1.0) {
+                return Err(e);
+            }
+            continue;
         }
         stats.evaluations += 6;
         // Error estimate on the real parts (RMS norm).
@@ -359,12 +378,7 @@ fn dopri5<T: Scalar, S: OdeSystem<T>>(
             err += (e / sc) * (e / sc);
         }
         let err = (err / n as f64).sqrt();
-        if !err.is_finite() {
-            return Err(Invalid::NonFinite {
-                output: "state",
-                value: err,
-            });
-        }
+        let err = if err.is_finite() { err } else { 1e10 };
         if err <= 1.0 {
             // Accepted: dense output, then the callback.
             let fac11 = err.powf(expo);

@@ -35,8 +35,9 @@ use std::sync::{Mutex, OnceLock};
 /// Events that end a traverse early, and the target distance.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Events {
-    /// Stuck: forward speed below `stuck_speed` while the mean slip exceeds `stuck_slip`,
-    /// for `stuck_time` seconds without a break.
+    /// Stuck: forward speed below `stuck_speed` while the wheels' mean slip exceeds
+    /// `stuck_slip` in magnitude (spinning in place, or a rover sliding down a slope it
+    /// cannot climb and slewing round), for `stuck_time` seconds without a break.
     pub stuck_speed: f64,
     pub stuck_slip: f64,
     pub stuck_time: f64,
@@ -86,14 +87,31 @@ pub struct RoverOptions {
 /// Default fixed step of RK4, s (see docs/rover.md for its convergence study).
 pub const DEFAULT_DT: f64 = 0.005;
 
+/// The default integrator: Dormand–Prince 5(4) at rtol 1e-6 (docs/rover.md: within 2e-9
+/// of a 1e-11 reference on the default traverse, faster than RK4 at 5 ms, which the
+/// start-up's kinks hold to 1e-6).
+pub const DEFAULT_METHOD: Method = Method::Dopri5 {
+    rtol: 1e-6,
+    atol: 1e-9,
+    h_max: 0.1,
+    h_init: 1e-3,
+};
+
+/// Default Gauss–Legendre nodes per σ region of the rover's Wong–Reece contact: within
+/// about 1e-9 of 20 nodes on the default traverse (docs/rover.md), well inside the
+/// integrator's tolerance.
+pub const DEFAULT_CONTACT_NODES: usize = 10;
+
 impl RoverOptions {
-    /// The default options for a variant: four wheels, Wong–Reece defaults or the paper's
-    /// literal reading, RK4 at `DEFAULT_DT`, a 10 s traverse.
+    /// The default options for a variant: four wheels, Wong–Reece defaults (with
+    /// `DEFAULT_CONTACT_NODES`) or the paper's literal reading, `DEFAULT_METHOD`, a 10 s
+    /// traverse.
     pub fn new(variant: Variant) -> Self {
         let contact = match variant.contact {
             ContactKind::Paper => ContactOptions::Paper(PaperOptions::default()),
             ContactKind::WongReece(form) => ContactOptions::WongReece(WongReeceOptions {
                 form,
+                nodes: DEFAULT_CONTACT_NODES,
                 ..WongReeceOptions::default()
             }),
         };
@@ -101,7 +119,7 @@ impl RoverOptions {
             variant,
             contact,
             wheels: 4,
-            method: Method::Rk4 { dt: DEFAULT_DT },
+            method: DEFAULT_METHOD,
             t_end: 10.0,
             events: Events::default(),
         }
@@ -360,6 +378,12 @@ impl RoverModel {
             });
         }
         Ok(())
+    }
+
+    /// One traverse in f64 with its work counters (for benchmarks and diagnostics).
+    pub fn traverse(&self, x: &[f64], times: &[f64]) -> Result<traverse::Traverse<f64>, Invalid> {
+        self.check_params(x)?;
+        self.run(x, times)
     }
 
     /// Run one traverse in scalar T, with records at `times`.

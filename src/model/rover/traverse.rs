@@ -525,7 +525,10 @@ pub fn simulate<C: Contact, T: Scalar>(
             } else {
                 contact_slips.iter().sum::<f64>() / contact_slips.len() as f64
             };
-            if !contact_slips.is_empty() && speed < ev.stuck_speed && mean_slip > ev.stuck_slip {
+            if !contact_slips.is_empty()
+                && speed < ev.stuck_speed
+                && mean_slip.abs() > ev.stuck_slip
+            {
                 track.stuck_timer += t1 - t0;
             } else {
                 track.stuck_timer = 0.0;
