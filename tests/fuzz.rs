@@ -299,12 +299,18 @@ fn exercise(path: &Path, bytes: &[u8]) -> bool {
             return false;
         }
     };
-    let model = s.model.build();
     let d = s.inputs.len();
     if s.design.build(d, s.seed).is_err() {
         return true;
     }
     s.design = capped(&s.design);
+    // A rover traverse is capped to 0.2 s (its physics and its local analysis are tested
+    // in tests/rover.rs; here the study paths matter, not long traverses).
+    if let study::ModelSpec::Rover(o) = &mut s.model {
+        o.t_end = o.t_end.min(0.2);
+        s.analyses.local = None;
+    }
+    let model = s.model.build();
     // The Eq. 17 loop is capped like the design (validation bounds it; a legitimate
     // 1000-iteration loop of the Wong-Reece model takes seconds and finds nothing more).
     if let Some(l) = s.analyses.local.as_mut() {

@@ -521,3 +521,42 @@ fn traction_limit_agrees_with_the_dp_curve() {
         );
     }
 }
+
+/// Under the default adaptive integrator every derivative is finite and agrees with the
+/// derivative at a 1e-10 tolerance to 1e-3 relative (or 1e-5 of |f|/|x|): the error control covers the derivative parts (a
+/// straight traverse's lateral modes are exactly 0 in value, so the values alone would let
+/// the steps outgrow the derivatives' stability limit, and the derivatives blow up).
+#[test]
+fn adaptive_derivatives_are_finite_and_converged() {
+    let v = variant(WONG, DriveKind::Speed);
+    let adaptive = khm(v, 6.0, grouser::model::rover::DEFAULT_METHOD);
+    let fine = khm(
+        v,
+        6.0,
+        Method::Dopri5 {
+            rtol: 1e-10,
+            atol: 1e-13,
+            h_max: 0.1,
+            h_init: 1e-3,
+        },
+    );
+    let x = params(adaptive.registry(), &[KHM, PAPER_SOIL, TRAVERSE], &[]);
+    let mut y = vec![0.0; out::COUNT];
+    adaptive.evaluate(&x, &mut y).unwrap();
+    for (k, spec) in adaptive.registry().specs.iter().enumerate() {
+        let (mut a, mut b) = (vec![0.0; out::COUNT], vec![0.0; out::COUNT]);
+        adaptive.derivative(&x, k, &mut a).unwrap().unwrap();
+        fine.derivative(&x, k, &mut b).unwrap().unwrap();
+        for j in [out::X, out::HEADING, out::ENERGY] {
+            let scale = y[j].abs().max(1e-3) / x[k].abs().max(1e-2);
+            assert!(
+                (a[j] - b[j]).abs() <= 1e-3 * b[j].abs() + 1e-5 * scale,
+                "d{}/d{}: default tolerance {:e}, 1e-10 {:e}",
+                adaptive.outputs()[j].key,
+                spec.key,
+                a[j],
+                b[j]
+            );
+        }
+    }
+}

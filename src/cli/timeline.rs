@@ -59,7 +59,7 @@ pub(super) fn run_tables(
         output::timeline::write_probabilities(&root.join("probabilities.parquet"), &probs, md)?;
         written.push("probabilities.parquet".to_string());
         for p in probs.iter().filter(|p| p.t.is_none()) {
-            eprintln!(
+            println!(
                 "P({}) = {:.3} ({:.0} % interval {:.3}..{:.3}, {} of {} samples)",
                 p.output,
                 p.estimate,

@@ -371,7 +371,9 @@ impl PaperModel {
             (T::one() + s).recip()
         };
         let tan_beta = beta.tan();
-        let lateral = beta.re() != 0.0;
+        // The lateral terms vanish at β = 0, but not their derivatives: with dual numbers
+        // (any scalar wider than f64) they are computed at β = 0 too.
+        let lateral = beta.re() != 0.0 || std::mem::size_of::<T>() > std::mem::size_of::<f64>();
         let inv_kx = k_x.recip();
         let inv_ky = k_y.recip();
 

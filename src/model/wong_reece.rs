@@ -373,7 +373,9 @@ impl WongReeceModel {
         let tan_phi = phi.tan();
         let d1 = t_en - t_max;
         let d2 = t_max - t_ex;
-        let lateral = beta.re() != 0.0;
+        // The lateral terms vanish at β = 0, but not their derivatives: with dual numbers
+        // (any scalar wider than f64) they are computed at β = 0 too.
+        let lateral = beta.re() != 0.0 || std::mem::size_of::<T>() > std::mem::size_of::<f64>();
         let side = lateral && o.sidewall != Sidewall::Off;
         let tan_beta = beta.tan();
         let beta_sign = if beta.re() > 0.0 { 1.0 } else { -1.0 };

@@ -103,8 +103,8 @@ pub fn write_time_indices(
                 rows.iter().map(|r| r.parameter.clone()).collect::<Vec<_>>(),
             ),
             Column::new(
-                "index".into(),
-                rows.iter().map(|r| r.index.clone()).collect::<Vec<_>>(),
+                "measure".into(),
+                rows.iter().map(|r| r.measure.clone()).collect::<Vec<_>>(),
             ),
             Column::new(
                 "estimate".into(),

@@ -170,6 +170,17 @@ pub(super) fn parse(src: &mut Source<'_>, t: &mut Table<'_, '_>) -> RoverOptions
         }
         let h_max =
             positive(src, t, "h_max", "the largest step in s", "0.1").unwrap_or(default_h_max);
+        if o.t_end / h_max > MAX_STEPS as f64 {
+            src.error(
+                t.span.clone(),
+                "model.t_end",
+                format!(
+                    "t_end / h_max = {:.3e}: a traverse may take at most {MAX_STEPS} steps",
+                    o.t_end / h_max
+                ),
+                "shorten t_end or raise h_max",
+            );
+        }
         o.method = Method::Dopri5 {
             rtol,
             atol,

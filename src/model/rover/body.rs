@@ -10,9 +10,24 @@
 use num_dual::DualNum;
 use std::ops::{Add, Mul, Neg, Sub};
 
-/// The scalar every rover computation is generic over.
-pub trait Scalar: DualNum<Primitive = f64> + Copy + Send + Sync + 'static {}
-impl<T: DualNum<Primitive = f64> + Copy + Send + Sync + 'static> Scalar for T {}
+/// The scalar every rover computation is generic over: f64, or a dual number carrying one
+/// directional derivative.
+pub trait Scalar: DualNum<Primitive = f64> + Copy + Send + Sync + 'static {
+    /// The derivative part (0 for f64), for the adaptive integrator's error control.
+    fn tangent(&self) -> f64;
+}
+
+impl Scalar for f64 {
+    fn tangent(&self) -> f64 {
+        0.0
+    }
+}
+
+impl Scalar for num_dual::Dual64 {
+    fn tangent(&self) -> f64 {
+        self.eps
+    }
+}
 
 /// A 3-vector.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -141,6 +141,9 @@ pub struct Rover<'a, C: Contact, T: Scalar> {
     pub frozen: bool,
     /// Index of the first integrated quantity in the state.
     pub aux0: usize,
+    /// Magnitude of the parameter the derivative parts are taken with respect to (1 for
+    /// plain values or a zero parameter).
+    pub tangent_scale: f64,
     /// The wheel states of the most recent right-hand side evaluation (the integrators'
     /// last evaluation before each step callback is at the step's end state).
     pub last: RefCell<Vec<WheelState<T>>>,
@@ -467,6 +470,10 @@ impl<C: Contact, T: Scalar> Rover<'_, C, T> {
 }
 
 impl<C: Contact, T: Scalar> OdeSystem<T> for Rover<'_, C, T> {
+    fn tangent_scale(&self) -> f64 {
+        self.tangent_scale
+    }
+
     fn rhs(&self, t: f64, y: &[T], dy: &mut [T]) -> Result<(), Invalid> {
         let nw = self.wheels.len();
         let mut spin = [T::zero(); 8];

@@ -7,9 +7,12 @@
 //! continuous extension for DOPRI5), so that records at requested times and event
 //! locations never change the step sequence: outputs do not depend on output sampling.
 //!
-//! With dual numbers the step sequence is decided on the real parts alone, so the
-//! derivative parts are the exact derivatives of the discrete map that the real parts
-//! follow (the derivative of the numerical solution, not an approximation to it).
+//! With dual numbers RK4's fixed steps make the derivative parts the exact derivatives of
+//! the discrete map that the real parts follow. DOPRI5 controls the error of the
+//! derivative parts too (scaled by the parameter's magnitude, as CVODES scales its
+//! sensitivity tolerances): a symmetric traverse has lateral modes whose real parts stay
+//! exactly 0, so the real parts alone would let the steps grow past the stability limit
+//! of the derivatives' dynamics.
 
 use super::body::Scalar;
 use crate::model::Invalid;
@@ -18,6 +21,11 @@ use crate::model::Invalid;
 pub trait OdeSystem<T: Scalar> {
     /// Evaluate f(t, y) into `dy`.
     fn rhs(&self, t: f64, y: &[T], dy: &mut [T]) -> Result<(), Invalid>;
+    /// The scale of the parameter the derivative parts are taken with respect to, so
+    /// that a derivative part times it is in the state's units (see `dopri5`).
+    fn tangent_scale(&self) -> f64 {
+        1.0
+    }
 }
 
 /// The integration method and its settings.
@@ -299,6 +307,7 @@ fn dopri5<T: Scalar, S: OdeSystem<T>>(
     let mut t = t0;
     let mut h = h_init.min(h_max).min(t_end - t0);
     let mut err_old: f64 = 1e-4;
+    let tscale = sys.tangent_scale();
     let mut last_rejected = false;
     // PI step-size control (Hairer & Wanner's DOPRI5 defaults).
     const SAFE: f64 = 0.9;
@@ -364,20 +373,24 @@ fn dopri5<T: Scalar, S: OdeSystem<T>>(
             continue;
         }
         stats.evaluations += 6;
-        // Error estimate on the real parts (RMS norm).
+        // Error estimate (RMS norm) of the real parts and of the derivative parts.
         let mut err = 0.0;
+        let mut err_t = 0.0;
+        let atol_t = atol / tscale;
         for i in 0..n {
-            let e = h
-                * (E1 * k[0][i].re()
-                    + E3 * k[2][i].re()
-                    + E4 * k[3][i].re()
-                    + E5 * k[4][i].re()
-                    + E6 * k[5][i].re()
-                    + E7 * k[6][i].re());
+            let e = (k[0][i] * E1
+                + k[2][i] * E3
+                + k[3][i] * E4
+                + k[4][i] * E5
+                + k[5][i] * E6
+                + k[6][i] * E7)
+                * h;
             let sc = atol + rtol * y[i].re().abs().max(y1[i].re().abs());
-            err += (e / sc) * (e / sc);
+            err += (e.re() / sc) * (e.re() / sc);
+            let sct = atol_t + rtol * y[i].tangent().abs().max(y1[i].tangent().abs());
+            err_t += (e.tangent() / sct) * (e.tangent() / sct);
         }
-        let err = (err / n as f64).sqrt();
+        let err = (err / n as f64).sqrt().max((err_t / n as f64).sqrt());
         let err = if err.is_finite() { err } else { 1e10 };
         if err <= 1.0 {
             // Accepted: dense output, then the callback.

@@ -299,6 +299,14 @@ pub fn simulate<C: Contact, T: Scalar>(
         relax,
         frozen: v.vertical == Vertical::Frozen,
         aux0,
+        tangent_scale: {
+            let s = x
+                .iter()
+                .filter(|v| v.tangent() != 0.0)
+                .map(|v| v.re().abs())
+                .fold(0.0, f64::max);
+            if s > 0.0 && s.is_finite() { s } else { 1.0 }
+        },
         last: RefCell::new(vec![WheelState::zero(); nw]),
     };
 
