@@ -29,10 +29,9 @@ pub(super) fn run_tables(
         return Ok(written);
     }
     let rec = output::timeline::read_records(&root.join("trajectories.parquet"), study, model)?;
-    let (independent, valid, finals) =
-        output::timeline::read_samples(&root.join("samples.parquet"), study, model)?;
+    let rows = output::timeline::read_samples(&root.join("samples.parquet"), study, model)?;
     let mut warnings = Vec::new();
-    let indices = timeline::time_indices(study, &rec, valid.len(), &mut warnings);
+    let indices = timeline::time_indices(study, &rec, rows.valid.len(), &mut warnings);
     for w in &warnings {
         eprintln!("warning: {w}");
     }
@@ -49,9 +48,9 @@ pub(super) fn run_tables(
     let probs = timeline::probabilities(
         study,
         model,
-        &independent,
-        &valid,
-        &finals,
+        &rows.independent,
+        &rows.valid,
+        &rows.values,
         &rec,
         confidence,
     );

@@ -51,14 +51,19 @@ pub fn read_records(path: &Path, study: &Study, model: &dyn Model) -> io::Result
     Ok(Records { sample, t, columns })
 }
 
-/// Which rows of a samples file are independent samples of the design (for a Saltelli
-/// design the A rows: B, AB_i and BA_i rows reuse their coordinates), which are ok, and
-/// the kept outputs' values.
-pub fn read_samples(
-    path: &Path,
-    study: &Study,
-    model: &dyn Model,
-) -> io::Result<(Vec<bool>, Vec<bool>, Vec<Vec<f64>>)> {
+/// A samples file's rows as the probabilities need them.
+pub struct SampleRows {
+    /// Independent samples of the design (for a Saltelli design the A rows: B, AB_i and
+    /// BA_i rows reuse their coordinates).
+    pub independent: Vec<bool>,
+    /// Status ok.
+    pub valid: Vec<bool>,
+    /// The kept outputs' values, one column per kept output.
+    pub values: Vec<Vec<f64>>,
+}
+
+/// Read which rows of a samples file are independent and ok, and the kept outputs.
+pub fn read_samples(path: &Path, study: &Study, model: &dyn Model) -> io::Result<SampleRows> {
     let df = read(path)?;
     let independent = df
         .column("block")
@@ -81,7 +86,11 @@ pub fn read_samples(
         .iter()
         .map(|&k| f64_col(&df, &model.outputs()[k].column()))
         .collect::<io::Result<Vec<_>>>()?;
-    Ok((independent, valid, values))
+    Ok(SampleRows {
+        independent,
+        valid,
+        values,
+    })
 }
 
 /// Write `sobol_t.parquet`.

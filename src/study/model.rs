@@ -74,7 +74,7 @@ pub(super) fn parse(src: &mut Source<'_>, top: &mut Table<'_, '_>) -> ModelSpec 
             ];
             match mname.as_deref() {
                 Some("paper-2023") | None => {
-                    model = ModelSpec::Paper(paper_options(src, &mut t));
+                    model = ModelSpec::Paper(paper_options(src, &mut t, PaperOptions::default()));
                     let mut known = vec!["name"];
                     known.extend(paper_keys);
                     t.finish(src, &known);
@@ -139,9 +139,14 @@ pub(super) fn parse(src: &mut Source<'_>, top: &mut Table<'_, '_>) -> ModelSpec 
     model
 }
 
-/// The options of `paper-2023` in a table (`[model]`, or a rover's `[model.wheel]`).
-pub(super) fn paper_options(src: &mut Source<'_>, t: &mut Table<'_, '_>) -> PaperOptions {
-    let mut o = PaperOptions::default();
+/// The options of `paper-2023` in a table (`[model]`, or a rover's `[model.wheel]`),
+/// starting from `start` where the table says nothing.
+pub(super) fn paper_options(
+    src: &mut Source<'_>,
+    t: &mut Table<'_, '_>,
+    start: PaperOptions,
+) -> PaperOptions {
+    let mut o = start;
     if let Some((p, _)) = choice(src, t, "preset", &["literal", "best-supported"]) {
         o = if p == "literal" {
             PaperOptions::literal()

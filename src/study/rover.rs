@@ -6,6 +6,7 @@
 use super::choice;
 use super::diag::{Source, Table};
 use super::model::{paper_options, wong_options};
+use crate::model::paper::{PaperOptions, Projection};
 use crate::model::rover::integrate::{MAX_STEPS, Method};
 use crate::model::rover::{
     ContactOptions, DEFAULT_CONTACT_NODES, DEFAULT_DT, DEFAULT_METHOD, RoverOptions, WHEEL_COUNTS,
@@ -294,7 +295,17 @@ pub(super) fn parse(src: &mut Source<'_>, t: &mut Table<'_, '_>) -> RoverOptions
                         );
                     }
                 }
-                o.contact = ContactOptions::Paper(paper_options(src, &mut w));
+                let span = w.span.clone();
+                let p = paper_options(src, &mut w, PaperOptions::best_supported());
+                if slip == SlipMode::Kinematic && p.projection == Projection::None {
+                    src.error(
+                        span,
+                        "model.wheel.projection",
+                        "the literal reading (projection = \"none\") adds the whole normal force to the drawbar pull: a rover driven by it accelerates by itself and the traverse runs away",
+                        "use preset = \"best-supported\" (the default for a rover) or projection = \"sin-theta-max\"; the literal reading suits slip = \"fixed\", as in the paper",
+                    );
+                }
+                o.contact = ContactOptions::Paper(p);
                 w.finish(
                     src,
                     &[

@@ -307,7 +307,7 @@ impl<C: Contact, T: Scalar> Rover<'_, C, T> {
         mut defl_rate: Option<&mut [T]>,
     ) -> Result<Totals<T>, Invalid> {
         let fr = Frame::new(y);
-        if !(fr.s_ax.re() > 1e-6) {
+        if fr.s_ax.re().is_nan() || fr.s_ax.re() <= 1e-6 {
             return Err(Invalid::Domain {
                 key: "t_end",
                 value: t,

@@ -104,11 +104,13 @@ pub const DEFAULT_CONTACT_NODES: usize = 10;
 
 impl RoverOptions {
     /// The default options for a variant: four wheels, Wong–Reece defaults (with
-    /// `DEFAULT_CONTACT_NODES`) or the paper's literal reading, `DEFAULT_METHOD`, a 10 s
-    /// traverse.
+    /// `DEFAULT_CONTACT_NODES`) or the paper's best-supported reading, `DEFAULT_METHOD`, a
+    /// 10 s traverse.
     pub fn new(variant: Variant) -> Self {
         let contact = match variant.contact {
-            ContactKind::Paper => ContactOptions::Paper(PaperOptions::default()),
+            // The literal reading adds the whole normal force to the drawbar pull, which
+            // drives a dynamic traverse away; the best-supported reading projects it.
+            ContactKind::Paper => ContactOptions::Paper(PaperOptions::best_supported()),
             ContactKind::WongReece(form) => ContactOptions::WongReece(WongReeceOptions {
                 form,
                 nodes: DEFAULT_CONTACT_NODES,
