@@ -148,6 +148,12 @@ fn headless_chromium_renders_every_figure_with_its_title_and_axis_labels() {
             0,
             vec!["paper-fig6", "sweep-F_g"],
         ),
+        (
+            "rover",
+            "tests/studies/rover-saltelli.toml",
+            0,
+            vec!["traverse", "sobol_t-x", "sobol_t-energy"],
+        ),
     ];
     for (name, study, code, expected) in cases {
         let dir = tmp.0.join(name);

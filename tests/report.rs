@@ -113,6 +113,7 @@ fn report_figures_are_chosen_by_tables_deterministic_and_golden() {
         ("fig7", "studies/fig7-p-vs-slip.toml", 0),
         ("fig5", "studies/fig5-grouser-force.toml", 0),
         ("fig3", "studies/fig3-mass-sweep.toml", 3),
+        ("rover", "tests/studies/rover-saltelli.toml", 0),
     ];
     let mut golden = String::from(
         "# Structure of the report figures of tests/report.rs (regenerate: GROUSER_BLESS=1 cargo test --release --test report)\n",
@@ -199,6 +200,8 @@ fn report_figures_are_chosen_by_tables_deterministic_and_golden() {
         "paper-fig5",
         "paper-fig3",
         "calibration-DP",
+        "traverse",
+        "sobol_t-x",
     ] {
         assert!(golden.contains(&format!("\n{id} [")), "no figure {id}");
     }
@@ -230,6 +233,18 @@ fn report_figures_are_chosen_by_tables_deterministic_and_golden() {
         dp.caption
     );
     assert!(dp.axis_labels.contains(&"slip ratio s".to_string()));
+
+    // A rover traverse: fan charts of x(t) and slip(t), S1(t) and ST(t) per output.
+    let r = grouser::report::build(&tmp.0.join("rover")).unwrap();
+    let fan = r.figures.iter().find(|f| f.id == "traverse").unwrap();
+    assert_eq!(fan.chart.panels.len(), 2);
+    assert_eq!(fan.chart.panels[0].title, "x (m)");
+    assert_eq!(fan.chart.panels[1].title, "mean slip ratio");
+    assert!(fan.caption.contains("over 160 samples"), "{}", fan.caption);
+    let st = r.figures.iter().find(|f| f.id == "sobol_t-x").unwrap();
+    let titles: Vec<&str> = st.chart.panels.iter().map(|p| p.title.as_str()).collect();
+    assert_eq!(titles, ["S1(t)", "ST(t)"]);
+    assert!(st.axis_labels.contains(&"t (s)".to_string()));
 
     let path = root().join("tests/golden/report-structure.txt");
     if std::env::var_os("GROUSER_BLESS").is_some() {

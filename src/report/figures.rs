@@ -884,3 +884,234 @@ pub fn slug(s: &str) -> String {
         .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
         .collect()
 }
+
+/// The q-quantile of sorted finite values (linear interpolation between order statistics,
+/// Hyndman & Fan's type 7, numpy's default).
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let h = (sorted.len() - 1) as f64 * q;
+    let (i, f) = (h.floor() as usize, h - h.floor());
+    match sorted.get(i + 1) {
+        Some(next) => sorted[i] + f * (next - sorted[i]),
+        None => sorted[i],
+    }
+}
+
+/// Columns of `trajectories.parquet` drawn as fan charts, in order: (column, key, label).
+const FAN_COLUMNS: [(&str, &str, &str); 4] = [
+    ("x_m", "x", "x (m)"),
+    ("slip_mean", "slip_mean", "mean slip ratio"),
+    ("sinkage_max_m", "sinkage_max", "largest sinkage (m)"),
+    ("energy_J", "energy", "drive work (J)"),
+];
+
+/// Fan charts of a traverse (`trajectories.parquet`): for x(t) and the mean slip s(t)
+/// (and the sinkage and drive work where recorded) the median over the samples at each
+/// record time with its 25–75 % and 5–95 % bands. One figure, `traverse`.
+pub fn traverse_fans(traj: &Table, meta: &RunMeta) -> Vec<Figure> {
+    let Some(ts) = traj.nums("t_s") else {
+        return Vec::new();
+    };
+    let mut times: Vec<f64> = ts.iter().flatten().copied().collect();
+    times.sort_by(f64::total_cmp);
+    times.dedup();
+    let samples = traj
+        .nums("sample")
+        .map(|s| {
+            let mut v: Vec<u64> = s.iter().flatten().map(|&x| x as u64).collect();
+            v.sort_unstable();
+            v.dedup();
+            v.len()
+        })
+        .unwrap_or(0);
+    if times.len() < 2 {
+        return Vec::new();
+    }
+    let mut panels = Vec::new();
+    for (col, _key, label) in FAN_COLUMNS {
+        let Some(vals) = traj.nums(col) else { continue };
+        // time -> finite values at that time
+        let mut at: BTreeMap<u64, Vec<f64>> = BTreeMap::new();
+        for (t, v) in ts.iter().zip(vals) {
+            if let (Some(t), Some(v)) = (t, v)
+                && v.is_finite()
+            {
+                at.entry(t.to_bits()).or_default().push(*v);
+            }
+        }
+        let mut rows: Vec<(f64, [f64; 5])> = at
+            .into_iter()
+            .map(|(t, mut v)| {
+                v.sort_by(f64::total_cmp);
+                (
+                    f64::from_bits(t),
+                    [0.05, 0.25, 0.5, 0.75, 0.95].map(|q| quantile(&v, q)),
+                )
+            })
+            .collect();
+        rows.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let x: Vec<f64> = rows.iter().map(|r| r.0).collect();
+        let band = |lo: usize, hi: usize, color: usize| Mark::Band {
+            x: x.clone(),
+            lo: rows.iter().map(|r| r.1[lo]).collect(),
+            hi: rows.iter().map(|r| r.1[hi]).collect(),
+            color,
+        };
+        let marks = vec![
+            band(0, 4, 0),
+            band(1, 3, 0),
+            Mark::Line {
+                pts: rows.iter().map(|r| (r.0, r.1[2])).collect(),
+                color: 0,
+                dashed: false,
+                label: Some("median".into()),
+            },
+        ];
+        let ys: Vec<f64> = rows.iter().flat_map(|r| r.1).collect();
+        panels.push(Panel {
+            title: label.to_string(),
+            x: Axis::numeric("t (s)", x.iter().copied(), &[]),
+            y: Axis::numeric(label, ys, &[]),
+            marks,
+            legend: Legend::UpperLeft,
+        });
+        if panels.len() == 2 {
+            break;
+        }
+    }
+    if panels.is_empty() {
+        return Vec::new();
+    }
+    let shown: Vec<String> = panels.iter().map(|p| p.title.clone()).collect();
+    let chart = Chart {
+        title: format!("Traverse of {}: {}", meta.study_name(), shown.join(" and ")),
+        width: W,
+        height: H,
+        panels,
+    };
+    vec![figure(
+        "traverse".into(),
+        "Traverse",
+        chart,
+        format!(
+            "{} along the traverse over {samples} samples (trajectories.parquet, {} record times): the median (line), the 25–75 % band (dark) and the 5–95 % band (light) at each record time. Failed samples are left out.",
+            shown.join(" and "),
+            times.len()
+        ),
+    )]
+}
+
+/// (t, estimate, ci_low, ci_high) of one index at one record time.
+type Span4 = (f64, f64, f64, f64);
+
+/// Sobol' indices along the trajectory (`sobol_t.parquet`): S1(t) and ST(t) of each
+/// output for its (at most six) most influential parameters at the last record time, with
+/// their confidence bands. One figure per output, `sobol_t-OUTPUT`.
+pub fn sobol_along(st: &Table, meta: &RunMeta) -> Vec<Figure> {
+    let mut figs = Vec::new();
+    for out in distinct(st, "output", |_| true) {
+        // (measure, parameter) -> [(t, estimate, low, high)]
+        let mut series: BTreeMap<(String, String), Vec<Span4>> = BTreeMap::new();
+        for i in 0..st.rows {
+            if st.str_at("output", i) != out {
+                continue;
+            }
+            let Some(t) = st.num_at("t_s", i) else {
+                continue;
+            };
+            series
+                .entry((
+                    st.str_at("measure", i).to_string(),
+                    st.str_at("parameter", i).to_string(),
+                ))
+                .or_default()
+                .push((
+                    t,
+                    st.num_at("estimate", i).unwrap_or(f64::NAN),
+                    st.num_at("ci_low", i).unwrap_or(f64::NAN),
+                    st.num_at("ci_high", i).unwrap_or(f64::NAN),
+                ));
+        }
+        for v in series.values_mut() {
+            v.sort_by(|a, b| a.0.total_cmp(&b.0));
+        }
+        // Parameters by ST at the last time (NaN last), at most six.
+        let last_st = |p: &str| {
+            series
+                .get(&("ST".to_string(), p.to_string()))
+                .and_then(|s| s.last())
+                .map(|r| r.1)
+                .filter(|v| v.is_finite())
+                .unwrap_or(f64::NEG_INFINITY)
+        };
+        let mut params: Vec<String> = series.keys().map(|(_, p)| p.clone()).collect();
+        params.sort();
+        params.dedup();
+        params.sort_by(|a, b| last_st(b).total_cmp(&last_st(a)).then(a.cmp(b)));
+        params.truncate(6);
+        let mut panels = Vec::new();
+        for measure in ["S1", "ST"] {
+            let mut marks = Vec::new();
+            let mut xs = Vec::new();
+            let mut ys = vec![0.0];
+            for (k, p) in params.iter().enumerate() {
+                if let Some(s) = series.get(&(measure.to_string(), p.clone())) {
+                    let finite: Vec<&Span4> = s
+                        .iter()
+                        .filter(|r| r.2.is_finite() && r.3.is_finite())
+                        .collect();
+                    marks.push(Mark::Band {
+                        x: finite.iter().map(|r| r.0).collect(),
+                        lo: finite.iter().map(|r| r.2).collect(),
+                        hi: finite.iter().map(|r| r.3).collect(),
+                        color: k,
+                    });
+                    xs.extend(s.iter().map(|r| r.0));
+                    ys.extend(s.iter().flat_map(|r| [r.1, r.2, r.3]));
+                }
+            }
+            for (k, p) in params.iter().enumerate() {
+                if let Some(s) = series.get(&(measure.to_string(), p.clone())) {
+                    marks.push(Mark::Line {
+                        pts: s.iter().map(|r| (r.0, r.1)).collect(),
+                        color: k,
+                        dashed: false,
+                        label: Some(meta.param_label(p)),
+                    });
+                }
+            }
+            if marks.is_empty() {
+                continue;
+            }
+            panels.push(Panel {
+                title: format!("{measure}(t)"),
+                x: Axis::numeric("t (s)", xs, &[]),
+                y: Axis::numeric(&format!("{measure} of {out}"), ys, &[0.0]),
+                marks,
+                legend: Legend::UpperLeft,
+            });
+        }
+        if panels.is_empty() {
+            continue;
+        }
+        let chart = Chart {
+            title: format!("Sobol' indices of {} along the traverse", out),
+            width: W,
+            height: H,
+            panels,
+        };
+        figs.push(figure(
+            format!("sobol_t-{out}"),
+            "Along the traverse",
+            chart,
+            format!(
+                "First-order (S1) and total (ST) Sobol' indices of {} at each record time (sobol_t.parquet) with their 95 % confidence bands, for the {} parameters with the largest ST at the end. Where the outputs do not vary across samples at a time (at t = 0, from rest) the indices are undefined and not drawn.",
+                meta.output_label(out),
+                params.len()
+            ),
+        ));
+    }
+    figs
+}

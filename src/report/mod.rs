@@ -4,9 +4,9 @@
 //!
 //! The report reads only files (through `output::table`, never polars or the runner), and
 //! chooses its figures by which tables the directory holds: each entry of [`SOURCES`] names
-//! the table it needs and draws its figures from it. A new kind of result (e.g. rover
-//! traverses in `trajectories.parquet`) becomes a new entry here and a drawing function in
-//! `figures`.
+//! the table it needs and draws its figures from it. A new kind of result becomes a new
+//! entry here and a drawing function in `figures` (rover traverses: `trajectories.parquet`
+//! gives the fan charts, `sobol_t.parquet` the indices along the trajectory).
 
 pub mod figures;
 mod html;
@@ -251,6 +251,16 @@ pub const SOURCES: &[Source] = &[
         table: "convergence.parquet",
         applies: always,
         draw: |t, m| Ok(figures::convergence(need(t, "convergence.parquet")?, m)),
+    },
+    Source {
+        table: "trajectories.parquet",
+        applies: always,
+        draw: |t, m| Ok(figures::traverse_fans(need(t, "trajectories.parquet")?, m)),
+    },
+    Source {
+        table: "sobol_t.parquet",
+        applies: always,
+        draw: |t, m| Ok(figures::sobol_along(need(t, "sobol_t.parquet")?, m)),
     },
     Source {
         table: "local.parquet",
