@@ -2,7 +2,8 @@
 //! traverse equal the indices of the final outputs, local derivatives along the trajectory
 //! at the end equal the AD derivatives of the final outputs, probabilities of the
 //! indicator outputs count the independent rows, and every table is byte-identical
-//! whatever the thread count and chunk size.
+//! whatever the thread count and chunk size; a run prints its results (the sweep table of
+//! a small grid, the local tables of a local study) on stdout.
 
 use polars::prelude::*;
 use std::path::{Path, PathBuf};
@@ -12,7 +13,7 @@ fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-fn run(args: &[&str]) {
+fn run(args: &[&str]) -> String {
     let out = Command::new(env!("CARGO_BIN_EXE_grouser"))
         .args(args)
         .current_dir(root())
@@ -24,6 +25,7 @@ fn run(args: &[&str]) {
         String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr)
     );
+    String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
 fn read(dir: &Path, f: &str) -> DataFrame {
@@ -168,4 +170,78 @@ fn time_resolved_tables_agree_with_the_final_ones_and_are_deterministic() {
         .collect();
     assert!(n.iter().all(|&n| n == 32), "{n:?}");
     std::fs::remove_dir_all(&tmp).ok();
+}
+
+/// A small grid sweep prints its rows (the varied parameter, then the kept outputs) and a
+/// local study its ranked derivative tables, on stdout.
+#[test]
+fn runs_print_their_results() {
+    let tmp = std::env::temp_dir().join(format!("grouser-rover-print-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    let sweep = tmp.join("sweep");
+    let out = run(&[
+        "run",
+        "studies/rover-slope-sweep.toml",
+        "--out",
+        sweep.to_str().unwrap(),
+    ]);
+    let lines: Vec<&str> = out.lines().collect();
+    let header: Vec<&str> = lines[0].split_whitespace().collect();
+    assert_eq!(&header[..3], ["grade_rad", "x_m", "speed_m_s"], "{out}");
+    let stuck = header
+        .iter()
+        .position(|c| *c == "stuck")
+        .expect("stuck column");
+    // One line per grid row, in grid order; each value is the row's own.
+    let df = read(&sweep, "samples.parquet");
+    let grade = f64s(&df, "grade_rad");
+    let stuck_col = f64s(&df, "stuck");
+    assert_eq!(grade.len(), 25);
+    for (i, (g, s)) in grade.iter().zip(&stuck_col).enumerate() {
+        let cells: Vec<&str> = lines[1 + i].split_whitespace().collect();
+        let printed: f64 = cells[0].parse().unwrap();
+        assert!(
+            (printed - g.unwrap()).abs() <= 5e-3 * g.unwrap().abs().max(1e-9),
+            "{}",
+            lines[1 + i]
+        );
+        assert_eq!(cells[stuck].parse::<f64>().unwrap(), s.unwrap());
+    }
+    // The sweep crosses the traction limit: flat ground is not stuck, 24° is.
+    assert_eq!(stuck_col[0], Some(0.0));
+    assert_eq!(stuck_col[24], Some(1.0));
+
+    let turn = tmp.join("turn");
+    let out = run(&[
+        "run",
+        "studies/rover-turn.toml",
+        "--out",
+        turn.to_str().unwrap(),
+    ]);
+    assert!(out.contains("∂x/∂x at the base point"), "{out}");
+    assert!(out.contains("largest |∂heading/∂x| first"), "{out}");
+    assert!(
+        !out.contains("Eq. 17"),
+        "no Eq. 17 columns without the loop:\n{out}"
+    );
+    assert!(out.contains("(the tables of"), "{out}");
+    // Rows are ordered by |derivative|.
+    let table: Vec<f64> = out
+        .split("\n\n")
+        .next()
+        .unwrap()
+        .lines()
+        .skip(2)
+        .map(|l| {
+            l.split_whitespace()
+                .nth(1)
+                .unwrap()
+                .parse::<f64>()
+                .unwrap()
+                .abs()
+        })
+        .collect();
+    assert!(table.len() > 20);
+    assert!(table.windows(2).all(|w| w[0] >= w[1]), "{table:?}");
+    let _ = std::fs::remove_dir_all(&tmp);
 }

@@ -2,8 +2,10 @@
 //! `local.parquet`.
 
 use super::common::{Fail, check_out, load, lock_folder};
-use grouser::analysis::local::local_analysis;
+use grouser::analysis::local::{LocalResult, local_analysis};
+use grouser::model::Model;
 use grouser::output;
+use grouser::study::Study;
 use std::path::{Path, PathBuf};
 
 pub(super) fn cmd_local(path: &Path, out: Option<PathBuf>) -> Result<u8, Fail> {
@@ -22,11 +24,7 @@ pub(super) fn cmd_local(path: &Path, out: Option<PathBuf>) -> Result<u8, Fail> {
             path.display()
         ))
     })?;
-    for &j in &study.outputs {
-        if opts.eq17_outputs.contains(&j) || study.outputs.len() <= 3 {
-            println!("{}", output::tables::render_local(model.as_ref(), &r, j));
-        }
-    }
+    print_tables(&study, model.as_ref(), &r);
     let root = out.unwrap_or_else(|| study.output.clone());
     check_out(&root, "the output folder")?;
     let _lock = lock_folder(&root)?;
@@ -42,4 +40,37 @@ pub(super) fn cmd_local(path: &Path, out: Option<PathBuf>) -> Result<u8, Fail> {
         r.evaluations
     );
     Ok(0)
+}
+
+/// At most this many local tables are printed when the study names no Eq. 17 output.
+const PRINTED_TABLES: usize = 3;
+
+/// The local tables on stdout: those of the outputs with the Eq. 17 loop, or (when the
+/// study names none) of the first kept outputs, with a line naming the others and where
+/// they are.
+pub(super) fn print_tables(study: &Study, model: &dyn Model, r: &LocalResult) {
+    let opts = study.analyses.local.clone().unwrap_or_default();
+    let eq17: Vec<usize> = study
+        .outputs
+        .iter()
+        .copied()
+        .filter(|j| opts.eq17_outputs.contains(j))
+        .collect();
+    let shown: Vec<usize> = if eq17.is_empty() {
+        study.outputs.iter().copied().take(PRINTED_TABLES).collect()
+    } else {
+        eq17
+    };
+    for &j in &shown {
+        println!("{}", output::tables::render_local(model, r, j));
+    }
+    let rest: Vec<&str> = study
+        .outputs
+        .iter()
+        .filter(|j| !shown.contains(j))
+        .map(|&j| model.outputs()[j].key)
+        .collect();
+    if !rest.is_empty() {
+        println!("(the tables of {} are in local.parquet)", rest.join(", "));
+    }
 }

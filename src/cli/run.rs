@@ -442,6 +442,9 @@ pub(super) fn finish_outputs(
         }
         println!("wrote {}", files.join(", "));
     }
+    if !wants_global {
+        print_plain_results(study, model, root, plan.n_chunks > 0, rows, local.as_ref())?;
+    }
     if !study.run.trajectory_times.is_empty() {
         for name in super::timeline::FILES {
             record_output(manifest, root, name)?;
@@ -460,5 +463,46 @@ pub(super) fn finish_outputs(
         }
     }
     progress.done();
+    Ok(())
+}
+
+/// The results of a run without global analyses, on stdout: the rows of a small grid or
+/// list design as a table (`output::summary::sweep`), and the local tables of the kept
+/// outputs (`super::local::print_tables`).
+fn print_plain_results(
+    study: &Study,
+    model: &dyn Model,
+    root: &Path,
+    has_rows: bool,
+    rows: u64,
+    local: Option<&grouser::analysis::local::LocalResult>,
+) -> Result<(), Fail> {
+    let small_sweep = matches!(
+        study.design,
+        grouser::study::DesignSpec::Grid { .. } | grouser::study::DesignSpec::List { .. }
+    ) && rows as usize <= output::summary::SWEEP_ROWS;
+    if has_rows && small_sweep {
+        let path = root.join("samples.parquet");
+        let table = output::table::read_table(&path)
+            .map_err(|e| Fail::runtime(format!("reading {} back: {e}", path.display())))?;
+        let specs = study.registry.specs;
+        let inputs: Vec<String> = study
+            .inputs
+            .iter()
+            .map(|i| specs[i.param].column())
+            .collect();
+        let outputs: Vec<String> = study
+            .outputs
+            .iter()
+            .map(|&k| {
+                let o = model.outputs()[k];
+                grouser::params::column_name(o.key, o.unit)
+            })
+            .collect();
+        println!("{}", output::summary::sweep(&table, &inputs, &outputs));
+    }
+    if let Some(r) = local {
+        super::local::print_tables(study, model, r);
+    }
     Ok(())
 }

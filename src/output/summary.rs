@@ -292,6 +292,62 @@ fn clip(s: &str, n: usize) -> String {
     }
 }
 
+/// At most this many rows of a grid or list design are printed as a table at the end of
+/// a run; larger sweeps are left to samples.parquet.
+pub const SWEEP_ROWS: usize = 60;
+
+/// The rows of a small grid or list design as a table: the varied parameters' columns,
+/// then the kept outputs' columns (`-` for a failed row, with its status at the end), at
+/// most 100 columns wide (outputs that do not fit are named in a last line).
+pub fn sweep(table: &crate::output::table::Table, inputs: &[String], outputs: &[String]) -> String {
+    let mut s = String::new();
+    let cols: Vec<&String> = inputs
+        .iter()
+        .chain(outputs)
+        .filter(|c| table.has(c))
+        .collect();
+    let width = |c: &str| c.chars().count().max(10);
+    let mut shown = Vec::new();
+    let mut used = 0;
+    for c in &cols {
+        let w = width(c) + 1;
+        if used + w > 100 {
+            break;
+        }
+        used += w;
+        shown.push(*c);
+    }
+    let header: Vec<String> = shown
+        .iter()
+        .map(|c| format!("{c:>w$}", w = width(c)))
+        .collect();
+    let _ = writeln!(s, "{}", header.join(" "));
+    for i in 0..table.rows {
+        let cells: Vec<String> = shown
+            .iter()
+            .map(|c| {
+                let w = width(c);
+                match table.num_at(c, i) {
+                    Some(v) => format!("{:>w$}", sci(v)),
+                    None => format!("{:>w$}", "-"),
+                }
+            })
+            .collect();
+        let status = table.str_at("status", i);
+        let tail = if status.is_empty() || status == "ok" {
+            String::new()
+        } else {
+            format!("  {status}")
+        };
+        let _ = writeln!(s, "{}{tail}", cells.join(" "));
+    }
+    if shown.len() < cols.len() {
+        let rest: Vec<&str> = cols[shown.len()..].iter().map(|c| c.as_str()).collect();
+        let _ = writeln!(s, "(also in samples.parquet: {})", rest.join(", "));
+    }
+    s
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -85,26 +85,41 @@ pub fn write_local(
     write_atomic(path, &mut df, Some(metadata))
 }
 
-/// A ranked table for one output: largest positive derivative first, largest negative last
-/// (the paper's ordering), with Eq. 17, elasticity and uncertainty contribution.
+/// A ranked table for one output, largest |derivative| first, with Eq. 17 (where the study
+/// asked for it), elasticity and uncertainty contribution.
 pub fn render_local(model: &dyn Model, r: &LocalResult, output: usize) -> String {
     let specs = model.registry().specs;
     let o = model.outputs()[output];
+    // Largest |∂f/∂x| first (ties by key), as the paper's Tables III-IV rank.
     let mut idx: Vec<usize> = (0..specs.len()).collect();
     idx.sort_by(|&a, &b| {
         let (da, db) = (r.row(a, output).derivative(), r.row(b, output).derivative());
-        db.partial_cmp(&da).unwrap_or(std::cmp::Ordering::Equal)
+        db.abs()
+            .total_cmp(&da.abs())
+            .then(specs[a].key.cmp(specs[b].key))
     });
+    let with_eq17 = idx.iter().any(|&k| r.row(k, output).eq17.is_some());
+    let pw = specs
+        .iter()
+        .map(|s| s.key.chars().count())
+        .max()
+        .unwrap_or(9)
+        .max(9);
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "∂{}/∂x at the base point ({} = {:.4e} {})",
-        o.key, o.key, r.values[output], o.unit
+        "∂{}/∂x at the base point ({} = {:.4e} {}), largest |∂{}/∂x| first",
+        o.key, o.key, r.values[output], o.unit, o.key
     );
+    let eq17_head = if with_eq17 {
+        format!(" {:>11} {:>10}", "Eq. 17", "Eq. 17 sd")
+    } else {
+        String::new()
+    };
     let _ = writeln!(
         s,
-        "{:<10} {:>11} {:>11} {:>10} {:>10} {:>10} {:>8}  note",
-        "parameter", "exact (AD)", "Eq. 17", "Eq. 17 sd", "elasticity", "|∂f/∂x|·σ", "stencil"
+        "{:<pw$} {:>11}{eq17_head} {:>10} {:>10} {:>8}  note",
+        "parameter", "exact (AD)", "elasticity", "|∂f/∂x|·σ", "stencil"
     );
     for k in idx {
         let row = r.row(k, output);
@@ -114,15 +129,21 @@ pub fn render_local(model: &dyn Model, r: &LocalResult, output: usize) -> String
             Smoothness::StepOnly(_) => "step function: 0 is not a sensitivity".into(),
             Smoothness::Kink(m) => format!("kink: {m}"),
         };
-        let _ = writeln!(
-            s,
-            "{:<10} {:>11.3e} {:>11} {:>10} {:>10} {:>10} {:>8}  {}",
+        let eq17_cells = if with_eq17 {
+            format!(
+                " {:>11} {:>10}",
+                e17.map(|e| format!("{:.3e}", e.mean))
+                    .unwrap_or_else(|| "-".into()),
+                e17.map(|e| format!("{:.2e}", e.sd))
+                    .unwrap_or_else(|| "-".into())
+            )
+        } else {
+            String::new()
+        };
+        let line = format!(
+            "{:<pw$} {:>11.3e}{eq17_cells} {:>10} {:>10} {:>8}  {}",
             specs[k].key,
             row.derivative(),
-            e17.map(|e| format!("{:.3e}", e.mean))
-                .unwrap_or_else(|| "-".into()),
-            e17.map(|e| format!("{:.2e}", e.sd))
-                .unwrap_or_else(|| "-".into()),
             row.elasticity
                 .map(|e| format!("{e:.3}"))
                 .unwrap_or_else(|| "-".into()),
@@ -132,6 +153,7 @@ pub fn render_local(model: &dyn Model, r: &LocalResult, output: usize) -> String
             row.fd_stencil.label(),
             note
         );
+        let _ = writeln!(s, "{}", line.trim_end());
     }
     s
 }
