@@ -72,6 +72,13 @@ pub enum DesignError {
     /// The number of rows overflows `u64`.
     #[error("{design}: the number of rows overflows u64: use smaller sizes")]
     Overflow { design: &'static str },
+    /// A replicated design's replicate count does not fit its size (`sampling::cross`).
+    #[error("saltelli: {got} replicates of n = {n} base rows: {reason}")]
+    Replicates {
+        got: u32,
+        n: u64,
+        reason: &'static str,
+    },
 }
 
 /// Which block of a design a row belongs to.

@@ -1,5 +1,6 @@
 //! Sampling for sensitivity studies: input distributions and lazy unit-hypercube designs.
 
+pub mod cross;
 pub mod designs;
 pub mod distributions;
 mod feistel;

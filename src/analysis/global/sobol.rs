@@ -143,6 +143,8 @@ pub struct SobolResult {
     pub output_mean: f64,
     /// Population standard deviation of the raw output over the same rows.
     pub output_std: f64,
+    /// How the intervals were obtained.
+    pub intervals: Intervals,
 }
 
 impl SobolResult {
@@ -372,6 +374,164 @@ pub fn sobol(
     valid: &[bool],
     opts: &SobolOptions,
 ) -> Result<SobolResult, GsaError> {
+    check_confidence(opts.confidence)?;
+    let prep = prepare(layout, y, valid)?;
+    let (d, second_order) = (layout.d, layout.second_order);
+    let n_used = prep.n_used;
+    let (point, replicates) = if prep.zero_variance {
+        (
+            vec![0.0; prep.n_idx],
+            vec![vec![0.0; prep.n_idx]; opts.bootstrap],
+        )
+    } else {
+        let ns = n_sums(d, second_order);
+        let n_u32 = u32::try_from(n_used)
+            .map_err(|_| GsaError::InvalidArgument("more than 2^32 - 1 base rows".into()))?;
+        let point = prep.point();
+        let cols = &prep.cols;
+        let replicates = (0..opts.bootstrap)
+            .into_par_iter()
+            .map_init(
+                || (vec![0u32; n_used], vec![0.0f64; n_used], vec![0.0; ns]),
+                |(counts, weights, sums), b| {
+                    counts.fill(0);
+                    let mut rng = replicate_rng(opts.seed, b, 0);
+                    for _ in 0..n_used {
+                        counts[rng.random_range(0..n_u32) as usize] += 1;
+                    }
+                    for (w, &c) in weights.iter_mut().zip(counts.iter()) {
+                        *w = f64::from(c);
+                    }
+                    accumulate(cols, weights, d, second_order, sums);
+                    let mut out = Vec::with_capacity(prep.n_idx);
+                    finish(sums, n_used as f64, d, second_order, &mut out);
+                    out
+                },
+            )
+            .collect();
+        (point, replicates)
+    };
+    let intervals = if opts.bootstrap >= 2 {
+        Intervals::Bootstrap {
+            resamples: opts.bootstrap,
+        }
+    } else {
+        Intervals::None
+    };
+    Ok(
+        prep.result(layout, &point, &replicates, intervals, |v, reps| {
+            Estimate::from_replicates(v, reps, opts.confidence)
+        }),
+    )
+}
+
+/// Sobol' indices with confidence intervals from independent replicates of a randomised
+/// QMC design (replicated RQMC; `sampling::cross::ReplicatedSaltelli`).
+///
+/// Base row `j` belongs to replicate `j % replicates` (the interleaved layout). The
+/// estimate is the one [`sobol`] computes on all used base rows; each replicate's indices
+/// are computed from its own used base rows alone (same estimators, same standardisation),
+/// and the interval is the Student-t interval `value ± t(R−1)·sd/√R` over the R replicate
+/// estimates, with `se = sd/√R` (Owen 1997; L'Ecuyer & Lemieux 2002). Unlike the
+/// bootstrap, which resamples rows as if they were independent and so measures Monte
+/// Carlo variance, this measures the quasi-random error of a scrambled net.
+///
+/// Needs `replicates >= 2` and at least two used base rows in every replicate.
+pub fn sobol_replicated(
+    layout: &SaltelliLayout,
+    y: &[f64],
+    valid: &[bool],
+    replicates: usize,
+    confidence: f64,
+) -> Result<SobolResult, GsaError> {
+    check_confidence(confidence)?;
+    if replicates < 2 {
+        return Err(GsaError::InvalidArgument(format!(
+            "replicated RQMC intervals need at least 2 replicates, got {replicates}"
+        )));
+    }
+    let prep = prepare(layout, y, valid)?;
+    let (d, second_order) = (layout.d, layout.second_order);
+    let mut per = vec![0usize; replicates];
+    for &j in &prep.used {
+        per[j % replicates] += 1;
+    }
+    if let Some(got) = per.iter().copied().find(|&c| c < 2) {
+        return Err(GsaError::NotEnoughSamples { needed: 2, got });
+    }
+    let (point, reps) = if prep.zero_variance {
+        (
+            vec![0.0; prep.n_idx],
+            vec![vec![0.0; prep.n_idx]; replicates],
+        )
+    } else {
+        let ns = n_sums(d, second_order);
+        let point = prep.point();
+        let reps = (0..replicates)
+            .into_par_iter()
+            .map(|r| {
+                let w: Vec<f64> = prep
+                    .used
+                    .iter()
+                    .map(|&j| if j % replicates == r { 1.0 } else { 0.0 })
+                    .collect();
+                let mut sums = vec![0.0; ns];
+                accumulate(&prep.cols, &w, d, second_order, &mut sums);
+                let mut out = Vec::with_capacity(prep.n_idx);
+                finish(&sums, per[r] as f64, d, second_order, &mut out);
+                out
+            })
+            .collect();
+        (point, reps)
+    };
+    Ok(prep.result(
+        layout,
+        &point,
+        &reps,
+        Intervals::Replicates { replicates },
+        |v, r| Estimate::from_independent_replicates(v, r, confidence),
+    ))
+}
+
+/// How the intervals of a [`SobolResult`] were obtained.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Intervals {
+    /// No intervals (every interval field is NaN).
+    None,
+    /// Percentile bootstrap over base rows: right for independent (Monte Carlo) base rows.
+    Bootstrap { resamples: usize },
+    /// Student-t interval over independent replicates of a randomised QMC design.
+    Replicates { replicates: usize },
+}
+
+impl Intervals {
+    /// Stable label, stored in result files.
+    pub fn label(&self) -> String {
+        match self {
+            Intervals::None => "none".into(),
+            Intervals::Bootstrap { resamples } => format!("bootstrap-percentile({resamples})"),
+            Intervals::Replicates { replicates } => format!("rqmc-student-t({replicates})"),
+        }
+    }
+}
+
+/// The used base rows of a Saltelli run, column-wise and standardised.
+struct Prepared {
+    /// `cols[c * n_used + jj]` is design row `c` of the `jj`-th used base row.
+    cols: Vec<f64>,
+    /// Indices of the used base rows, ascending.
+    used: Vec<usize>,
+    dropped: Vec<usize>,
+    n_used: usize,
+    n_idx: usize,
+    d: usize,
+    second_order: bool,
+    output_mean: f64,
+    output_std: f64,
+    zero_variance: bool,
+}
+
+fn prepare(layout: &SaltelliLayout, y: &[f64], valid: &[bool]) -> Result<Prepared, GsaError> {
     let (d, step) = (layout.d, layout.step());
     if d == 0 || layout.n == 0 {
         return Err(GsaError::InvalidArgument(
@@ -380,7 +540,6 @@ pub fn sobol(
     }
     check_len("y", layout.n_rows(), y.len())?;
     check_len("valid", layout.n_rows(), valid.len())?;
-    check_confidence(opts.confidence)?;
 
     // Which base rows are usable.
     let mut used = Vec::with_capacity(layout.n);
@@ -403,15 +562,13 @@ pub fn sobol(
             got: n_used,
         });
     }
-    // Column-wise copy of the used outputs: `cols[c * n_used + jj]` is design row `c` of
-    // the `jj`-th used base row (see `accumulate`).
+    // Column-wise copy of the used outputs (see `accumulate`).
     let mut cols = vec![0.0; n_used * step];
     for (jj, &j) in used.iter().enumerate() {
         for (c, &v) in y[j * step..(j + 1) * step].iter().enumerate() {
             cols[c * n_used + jj] = v;
         }
     }
-    drop(used);
 
     // Standardise exactly as SALib: (Y - mean) / std over all used rows.
     let len = cols.len() as f64;
@@ -429,88 +586,105 @@ pub fn sobol(
         });
     let max_abs = lo.abs().max(hi.abs());
     let zero_variance = lo == hi || output_std <= 64.0 * f64::EPSILON * max_abs;
-
-    let second_order = layout.second_order;
-    let n_pairs = if second_order { d * (d - 1) / 2 } else { 0 };
-    let n_idx = 3 * d + n_pairs;
-
-    let (point, replicates): (Vec<f64>, Vec<Vec<f64>>) = if zero_variance {
-        (vec![0.0; n_idx], vec![vec![0.0; n_idx]; opts.bootstrap])
-    } else {
+    if !zero_variance {
         for v in &mut cols {
             *v = (*v - output_mean) / output_std;
         }
-        let ns = n_sums(d, second_order);
-        let n_u32 = u32::try_from(n_used)
-            .map_err(|_| GsaError::InvalidArgument("more than 2^32 - 1 base rows".into()))?;
-        let mut sums = vec![0.0; ns];
-        let mut point = Vec::with_capacity(n_idx);
-        accumulate(&cols, &vec![1.0; n_used], d, second_order, &mut sums);
-        finish(&sums, n_used as f64, d, second_order, &mut point);
-        let cols = &cols;
-        let replicates = (0..opts.bootstrap)
-            .into_par_iter()
-            .map_init(
-                || (vec![0u32; n_used], vec![0.0f64; n_used], vec![0.0; ns]),
-                |(counts, weights, sums), b| {
-                    counts.fill(0);
-                    let mut rng = replicate_rng(opts.seed, b, 0);
-                    for _ in 0..n_used {
-                        counts[rng.random_range(0..n_u32) as usize] += 1;
-                    }
-                    for (w, &c) in weights.iter_mut().zip(counts.iter()) {
-                        *w = f64::from(c);
-                    }
-                    accumulate(cols, weights, d, second_order, sums);
-                    let mut out = Vec::with_capacity(n_idx);
-                    finish(sums, n_used as f64, d, second_order, &mut out);
-                    out
-                },
-            )
-            .collect();
-        (point, replicates)
-    };
-
-    let mut column = vec![0.0; replicates.len()];
-    let mut estimate = |q: usize| {
-        for (c, r) in column.iter_mut().zip(&replicates) {
-            *c = r[q];
-        }
-        if replicates.is_empty() {
-            Estimate::point(point[q])
-        } else {
-            Estimate::from_replicates(point[q], &mut column, opts.confidence)
-        }
-    };
-    let s1 = (0..d).map(&mut estimate).collect();
-    let s1_janon = (d..2 * d).map(&mut estimate).collect();
-    let st = (2 * d..3 * d).map(&mut estimate).collect();
-    let mut s2 = Vec::with_capacity(n_pairs);
-    let mut q = 3 * d;
-    if second_order {
-        for j in 0..d {
-            for k in j + 1..d {
-                s2.push(SecondOrder {
-                    j,
-                    k,
-                    estimate: estimate(q),
-                });
-                q += 1;
-            }
-        }
     }
-    Ok(SobolResult {
-        s1,
-        s1_janon,
-        st,
-        s2,
-        n_used,
-        n_dropped: dropped.len(),
+    let second_order = layout.second_order;
+    let n_pairs = if second_order { d * (d - 1) / 2 } else { 0 };
+    Ok(Prepared {
+        cols,
+        used,
         dropped,
-        zero_variance,
+        n_used,
+        n_idx: 3 * d + n_pairs,
+        d,
+        second_order,
         output_mean,
         output_std,
+        zero_variance,
     })
+}
+
+impl Prepared {
+    /// Indices on all used base rows, laid out as in `finish`.
+    fn point(&self) -> Vec<f64> {
+        let mut sums = vec![0.0; n_sums(self.d, self.second_order)];
+        accumulate(
+            &self.cols,
+            &vec![1.0; self.n_used],
+            self.d,
+            self.second_order,
+            &mut sums,
+        );
+        let mut point = Vec::with_capacity(self.n_idx);
+        finish(
+            &sums,
+            self.n_used as f64,
+            self.d,
+            self.second_order,
+            &mut point,
+        );
+        point
+    }
+
+    /// The result from the point indices and the replicate (bootstrap or RQMC) indices.
+    fn result(
+        self,
+        layout: &SaltelliLayout,
+        point: &[f64],
+        replicates: &[Vec<f64>],
+        intervals: Intervals,
+        summarise: impl Fn(f64, &mut [f64]) -> Estimate,
+    ) -> SobolResult {
+        let d = layout.d;
+        let mut column = vec![0.0; replicates.len()];
+        let mut estimate = |q: usize| {
+            for (c, r) in column.iter_mut().zip(replicates) {
+                *c = r[q];
+            }
+            if replicates.is_empty() {
+                Estimate::point(point[q])
+            } else {
+                summarise(point[q], &mut column)
+            }
+        };
+        let s1 = (0..d).map(&mut estimate).collect();
+        let s1_janon = (d..2 * d).map(&mut estimate).collect();
+        let st = (2 * d..3 * d).map(&mut estimate).collect();
+        let mut s2 = Vec::new();
+        let mut q = 3 * d;
+        if layout.second_order {
+            for j in 0..d {
+                for k in j + 1..d {
+                    s2.push(SecondOrder {
+                        j,
+                        k,
+                        estimate: estimate(q),
+                    });
+                    q += 1;
+                }
+            }
+        }
+        SobolResult {
+            s1,
+            s1_janon,
+            st,
+            s2,
+            n_used: self.n_used,
+            n_dropped: self.dropped.len(),
+            dropped: self.dropped,
+            zero_variance: self.zero_variance,
+            output_mean: self.output_mean,
+            output_std: self.output_std,
+            intervals: if replicates.len() >= 2 {
+                intervals
+            } else {
+                Intervals::None
+            },
+        }
+    }
 }
 
 #[cfg(test)]
@@ -835,5 +1009,131 @@ mod tests {
         ));
         assert_eq!(layout.design(&[0.0; 8], &[1.0; 8]).unwrap().len(), 16 * 2);
         assert!(layout.design(&[0.0; 7], &[1.0; 8]).is_err());
+    }
+}
+
+#[cfg(test)]
+mod coverage {
+    //! Interval coverage against exact values, on the designs grouser builds.
+    use super::super::testfns;
+    use super::*;
+    use crate::sampling::cross::{MonteCarloSaltelli, ReplicatedSaltelli};
+    use crate::sampling::designs::{Design, SaltelliDesign};
+
+    const A: [f64; 3] = [0.0, 9.0, 99.0];
+
+    fn outputs(design: &dyn Design) -> Vec<f64> {
+        let mut x = vec![0.0; design.dim()];
+        (0..design.len())
+            .map(|i| {
+                design.point(i, &mut x);
+                testfns::g_function(&x, &A)
+            })
+            .collect()
+    }
+
+    /// (intervals holding the exact value, intervals, mean width, RMS error) of S1 and ST
+    /// over `seeds` independent designs.
+    fn coverage(seeds: u64, run: impl Fn(u64) -> SobolResult) -> (usize, usize, f64, f64) {
+        let (s1, st) = (testfns::g_function_s1(&A), testfns::g_function_st(&A));
+        let (mut inside, mut total, mut width, mut err2) = (0, 0, 0.0, 0.0);
+        for seed in 0..seeds {
+            let r = run(seed);
+            for i in 0..3 {
+                for (e, exact) in [(&r.s1[i], s1[i]), (&r.st[i], st[i])] {
+                    total += 1;
+                    inside += usize::from(e.ci_low <= exact && exact <= e.ci_high);
+                    width += e.ci_high - e.ci_low;
+                    err2 += (e.value - exact).powi(2);
+                }
+            }
+        }
+        let n = total as f64;
+        (inside, total, width / n, (err2 / n).sqrt())
+    }
+
+    #[test]
+    fn rqmc_intervals_fit_sobol_designs_and_the_bootstrap_fits_monte_carlo() {
+        // G-function a = (0, 9, 99), N = 2^13 base rows, 40 independent designs: 240
+        // nominal 95 % intervals of S1 and ST. A proper 95 % interval holds the exact
+        // value about 228 times (binomial sd 3.4) and is a few RMS errors wide.
+        let n = 1u64 << 13;
+        let layout = SaltelliLayout {
+            n: n as usize,
+            d: 3,
+            second_order: false,
+        };
+        let ok = vec![true; layout.n_rows()];
+        let band = 214..=237;
+
+        // Replicated RQMC: 8 independent scramblings of 1024 points each.
+        let (inside, total, width, rmse) = coverage(40, |seed| {
+            let d = ReplicatedSaltelli::new(n, 3, false, seed, 8).unwrap();
+            let r = sobol_replicated(&layout, &outputs(&d), &ok, 8, 0.95).unwrap();
+            assert_eq!(r.intervals, Intervals::Replicates { replicates: 8 });
+            r
+        });
+        assert!(
+            band.contains(&inside),
+            "RQMC: {inside}/{total} exact values inside"
+        );
+        assert!(
+            width < 6.0 * rmse && width > 2.0 * rmse,
+            "RQMC: width {width:e} vs RMS error {rmse:e}"
+        );
+
+        // The bootstrap over base rows on a Monte Carlo Saltelli design.
+        let boot = |seed| SobolOptions {
+            bootstrap: 100,
+            confidence: 0.95,
+            seed,
+        };
+        let (inside, total, width, rmse) = coverage(40, |seed| {
+            let d = MonteCarloSaltelli::new(n, 3, false, seed).unwrap();
+            sobol(&layout, &outputs(&d), &ok, &boot(seed)).unwrap()
+        });
+        assert!(
+            band.contains(&inside),
+            "Monte Carlo + bootstrap: {inside}/{total} exact values inside"
+        );
+        assert!(
+            width < 6.0 * rmse && width > 2.0 * rmse,
+            "Monte Carlo + bootstrap: width {width:e} vs RMS error {rmse:e}"
+        );
+
+        // What the replicates replace: the bootstrap on one scrambled Sobol' sequence
+        // treats its rows as independent and measures Monte Carlo variance, about a
+        // hundred times the actual quasi-random error.
+        let (inside, total, width, rmse) = coverage(10, |seed| {
+            let d = SaltelliDesign::new(n, 3, false, seed).unwrap();
+            sobol(&layout, &outputs(&d), &ok, &boot(seed)).unwrap()
+        });
+        assert_eq!(inside, total);
+        assert!(width > 50.0 * rmse, "{width:e} vs {rmse:e}");
+    }
+
+    #[test]
+    fn replicated_intervals_drop_failed_rows_per_replicate() {
+        let n = 256u64;
+        let layout = SaltelliLayout {
+            n: n as usize,
+            d: 3,
+            second_order: true,
+        };
+        let d = ReplicatedSaltelli::new(n, 3, true, 5, 4).unwrap();
+        let y = outputs(&d);
+        let mut valid = vec![true; y.len()];
+        valid[3 * layout.step() + 2] = false; // base row 3: replicate 3
+        let r = sobol_replicated(&layout, &y, &valid, 4, 0.9).unwrap();
+        assert_eq!((r.n_used, r.dropped.clone()), (255, vec![3]));
+        assert!(
+            r.s1.iter()
+                .chain(&r.st)
+                .all(|e| e.ci_low < e.value && e.value < e.ci_high)
+        );
+        assert_eq!(r.s2.len(), 3);
+        // Too few rows in a replicate, or a single replicate, is an error.
+        assert!(sobol_replicated(&layout, &y, &valid, 1, 0.9).is_err());
+        assert!(sobol_replicated(&layout, &y, &valid, 200, 0.9).is_err());
     }
 }

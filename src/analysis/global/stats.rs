@@ -5,7 +5,7 @@ use faer::linalg::solvers::SolveLstsq;
 use faer::{Mat, MatRef};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use statrs::distribution::{ContinuousCDF, Normal};
+use statrs::distribution::{ContinuousCDF, Normal, StudentsT};
 
 use super::error::GsaError;
 
@@ -64,6 +64,31 @@ impl Estimate {
         }
     }
 
+    /// Summarises independent, identically distributed replicate estimates (replicated
+    /// randomised QMC): `se = sd/√R` (sd with ddof 1 over the R replicates), and both
+    /// intervals are the Student-t interval `value ± t(R−1)·se` around the estimate on all
+    /// rows. With fewer than two replicates the result is [`Estimate::point`].
+    ///
+    /// Reference: L'Ecuyer & Lemieux, "Recent advances in randomized quasi-Monte Carlo
+    /// methods" (2002), section 2; Owen, *Monte Carlo theory, methods and examples*,
+    /// ch. 17 (replicated RQMC).
+    pub fn from_independent_replicates(value: f64, replicates: &[f64], confidence: f64) -> Self {
+        let r = replicates.len();
+        if r < 2 {
+            return Self::point(value);
+        }
+        let se = (variance(replicates, 1) / r as f64).sqrt();
+        let t = student_t_quantile(0.5 + 0.5 * confidence, (r - 1) as f64);
+        Self {
+            value,
+            ci_low: value - t * se,
+            ci_high: value + t * se,
+            ci_normal_low: value - t * se,
+            ci_normal_high: value + t * se,
+            se,
+        }
+    }
+
     /// True when the interval fields were computed (bootstrap was run).
     pub fn has_interval(&self) -> bool {
         !self.se.is_nan()
@@ -85,6 +110,14 @@ pub(crate) fn check_confidence(confidence: f64) -> Result<(), GsaError> {
 pub fn normal_quantile(p: f64) -> f64 {
     // Normal::new(0, 1) cannot fail.
     Normal::standard().inverse_cdf(p)
+}
+
+/// Quantile `p` of Student's t distribution with `dof` degrees of freedom.
+pub fn student_t_quantile(p: f64, dof: f64) -> f64 {
+    // StudentsT::new(0, 1, dof) fails only for dof <= 0 or NaN.
+    StudentsT::new(0.0, 1.0, dof)
+        .map(|t| t.inverse_cdf(p))
+        .unwrap_or(f64::NAN)
 }
 
 /// Quantile of already sorted data by linear interpolation between order statistics
@@ -226,6 +259,21 @@ mod tests {
     #[test]
     fn normal_quantile_95() {
         assert!((normal_quantile(0.975) - 1.959_963_984_540_054).abs() < 1e-9);
+    }
+
+    #[test]
+    fn student_t_quantiles_match_tables() {
+        // scipy.stats.t.ppf(0.975, [1, 7, 15, 1e6])
+        assert!((student_t_quantile(0.975, 1.0) - 12.706_204_736_174_7).abs() < 1e-8);
+        assert!((student_t_quantile(0.975, 7.0) - 2.364_624_251_592_785).abs() < 1e-9);
+        assert!((student_t_quantile(0.975, 15.0) - 2.131_449_545_559_323).abs() < 1e-9);
+        assert!((student_t_quantile(0.975, 1e6) - 1.959_966_35).abs() < 1e-6);
+        let e = Estimate::from_independent_replicates(1.0, &[0.9, 1.1, 1.0, 1.0], 0.95);
+        // sd = sqrt(0.02/3), se = sd/2, t(3) = 3.182446305284263
+        let se = (0.02f64 / 3.0).sqrt() / 2.0;
+        assert!((e.se - se).abs() < 1e-15);
+        assert!((e.ci_high - (1.0 + 3.182_446_305_284_263 * se)).abs() < 1e-9);
+        assert_eq!(e.ci_low, e.ci_normal_low);
     }
 
     #[test]
