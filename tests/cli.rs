@@ -941,3 +941,88 @@ fn run_prints_results_on_stdout_and_plain_progress_on_stderr() {
         "{err}"
     );
 }
+
+// ---------------------------------------------------------------------------------------
+// Design layout
+
+/// The Saltelli blocks follow the order of `[vary]` as written, not sorted keys: with k_x
+/// listed before K_c (which sorts first), AB_0 is A with k_x taken from B.
+#[test]
+fn saltelli_blocks_follow_the_vary_order() {
+    use polars::prelude::*;
+    let tmp = TempDir::new("vary-order");
+    let f = tmp.join("order.toml");
+    fs::write(
+        &f,
+        format!(
+            r#"[study]
+name = "order"
+seed = 3
+output = "out"
+
+[model]
+name = "paper-2023"
+
+[base]
+sets = ["{root}/data/rovers/khm.toml", "{root}/data/soils/paper-table2.toml"]
+
+[vary]
+k_x = {{ dist = "relative", spread = 0.2 }}
+K_c = {{ dist = "relative", spread = 0.2 }}
+phi = {{ dist = "uniform", low = 0.5, high = 0.55 }}
+a1 = {{ dist = "uniform", low = 0.3, high = 0.35 }}
+
+[design]
+kind = "saltelli"
+n = 8
+"#,
+            root = root().display()
+        ),
+    )
+    .unwrap();
+    let o = grouser(tmp.path(), &["sample", s(&f), "--out", "design.parquet"]);
+    expect_code(&o, 0, "sample");
+    let file = fs::File::open(tmp.join("design.parquet")).unwrap();
+    let df = ParquetReader::new(file).finish().unwrap();
+    let blocks: Vec<String> = df
+        .column("block")
+        .unwrap()
+        .str()
+        .unwrap()
+        .iter()
+        .map(|b| b.unwrap().to_string())
+        .collect();
+    let cols = ["k_x_m", "K_c", "phi_rad", "a1"];
+    let value = |c: &str, r: usize| df.column(c).unwrap().f64().unwrap().get(r).unwrap();
+    let step = 4 + 2;
+    for base in 0..8 {
+        let a = base * step;
+        let b = a + step - 1;
+        assert_eq!((blocks[a].as_str(), blocks[b].as_str()), ("A", "B"));
+        for (i, varied) in cols.iter().enumerate() {
+            let ab = a + 1 + i;
+            assert_eq!(blocks[ab], format!("AB_{i}"));
+            for c in cols {
+                let want = if c == *varied {
+                    value(c, b)
+                } else {
+                    value(c, a)
+                };
+                assert_eq!(
+                    value(c, ab),
+                    want,
+                    "base {base}, {}, column {c}",
+                    blocks[ab]
+                );
+            }
+        }
+    }
+    // The metadata lists the inputs in the same order.
+    let md = grouser::output::read_metadata(&tmp.join("design.parquet")).unwrap();
+    let inputs = &md.iter().find(|(k, _)| k == "grouser.inputs").unwrap().1;
+    let keys: Vec<&str> = inputs
+        .split("; ")
+        .map(|e| e.split('=').next().unwrap())
+        .collect();
+    assert_eq!(keys, ["k_x", "K_c", "phi", "a1"]);
+}

@@ -237,12 +237,16 @@ impl<'a, 's> Table<'a, 's> {
         Some(v)
     }
 
-    /// Keys in file order.
+    /// Keys in file order (the parsed table is sorted by key; the spans restore the order
+    /// the user wrote, which is the order of `[vary]`'s inputs, `[derived]` and `fit.*`).
     pub fn keys(&self) -> Vec<(String, Range<usize>)> {
-        self.table
+        let mut keys: Vec<(String, Range<usize>)> = self
+            .table
             .iter()
             .map(|(k, _)| (k.get_ref().to_string(), k.span()))
-            .collect()
+            .collect();
+        keys.sort_by_key(|(_, span)| (span.start, span.end));
+        keys
     }
 
     pub fn mark_used(&mut self, key: &str) {
