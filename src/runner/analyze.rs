@@ -151,6 +151,18 @@ fn random_rows(study: &Study, n_rows: usize) -> Vec<usize> {
 /// Total derivatives of every kept output with respect to each varied input at `x`, by AD
 /// through the model and central differences through derived-parameter expressions.
 fn gradient(study: &Study, model: &dyn Model, x: &[f64]) -> Option<Vec<Vec<f64>>> {
+    derivatives(study, model, x).map(|(_, total)| total)
+}
+
+/// Partial (derived parameters held fixed) and total (through the derived parameters)
+/// derivatives of every kept output with respect to each varied input at `x`, indexed
+/// `[output][input]`: AD through the model, central differences through the derived
+/// expressions. `None` when the model has no AD derivative at `x`.
+fn derivatives(
+    study: &Study,
+    model: &dyn Model,
+    x: &[f64],
+) -> Option<(Vec<Vec<f64>>, Vec<Vec<f64>>)> {
     let m = model.outputs().len();
     let mut partial = vec![vec![0.0; m]; study.registry.len()];
     let mut needed: Vec<usize> = study.inputs.iter().map(|i| i.param).collect();
@@ -162,6 +174,7 @@ fn gradient(study: &Study, model: &dyn Model, x: &[f64]) -> Option<Vec<Vec<f64>>
         }
     }
     let mut g = vec![vec![0.0; study.inputs.len()]; study.outputs.len()];
+    let mut gp = g.clone();
     for (i, inp) in study.inputs.iter().enumerate() {
         // dx_d/dx_i for each derived d, by central differences on the expressions.
         let mut dd = vec![0.0; study.derived.len()];
@@ -182,13 +195,26 @@ fn gradient(study: &Study, model: &dyn Model, x: &[f64]) -> Option<Vec<Vec<f64>>
         }
         for (o, &k) in study.outputs.iter().enumerate() {
             let mut total = partial[inp.param][k];
+            gp[o][i] = total;
             for (j, d) in study.derived.iter().enumerate() {
                 total += partial[d.param][k] * dd[j];
             }
             g[o][i] = total;
         }
     }
-    Some(g)
+    Some((gp, g))
+}
+
+/// The study's base point: the base values with the derived parameters evaluated on them
+/// (the point the local derivatives of the rankings are taken at).
+fn base_point(study: &Study) -> Vec<f64> {
+    let mut x = study.base.values.clone();
+    for d in &study.derived {
+        if let Ok(v) = d.eval(study.registry, &x) {
+            x[d.param] = v;
+        }
+    }
+    x
 }
 
 fn germ(dist: &Distribution) -> Option<pce::Germ> {
@@ -573,15 +599,21 @@ pub fn analyze(
         }
     }
 
-    // Local versus global rankings.
+    // Local versus global rankings. The local measures are taken at the base point with
+    // the derived parameters evaluated on it, and use the *total* derivative through the
+    // derived parameters (as the global indices and DGSM see the inputs); the partial
+    // derivative at fixed derived parameters is shown next to it when the study has any.
+    let x0 = base_point(study);
+    let ders = model.and_then(|m| derivatives(study, m, &x0).map(|d| (m, d)));
     let computed;
-    let local = match (local, model) {
-        (Some(l), _) => Some(l),
-        (None, None) => None,
-        (None, Some(model)) => {
+    let local = match (&ders, local, model) {
+        (Some(_), _, _) => None,
+        (None, Some(l), _) => Some(l),
+        (None, None, None) => None,
+        (None, None, Some(model)) => {
             computed = local_analysis(
                 model,
-                &study.base.values,
+                &x0,
                 &study.base.uncertainty,
                 &LocalOptions {
                     eq17_outputs: vec![],
@@ -592,34 +624,62 @@ pub fn analyze(
             computed.as_ref()
         }
     };
+    let f0: Option<Vec<f64>> = match (&ders, local) {
+        (Some((m, _)), _) => {
+            let mut v = vec![0.0; m.outputs().len()];
+            m.evaluate(&x0, &mut v).ok().map(|_| v)
+        }
+        (None, Some(l)) => Some(l.values.clone()),
+        (None, None) => None,
+    };
     for (o, &name) in outs.iter().enumerate() {
         let mut measures: Vec<(String, Vec<f64>)> = Vec::new();
-        if let (Some(l), Some(&ko)) = (local, study.outputs.get(o)) {
-            let der: Vec<f64> = study
-                .inputs
+        let ko = study.outputs.get(o).copied();
+        let local_ders: Option<(Vec<f64>, Vec<f64>, Vec<f64>)> = match (&ders, local, ko) {
+            (Some((_, (gp, g))), _, Some(_)) => Some((
+                gp[o].clone(),
+                g[o].clone(),
+                study.inputs.iter().map(|i| x0[i.param]).collect(),
+            )),
+            (None, Some(l), Some(ko)) => {
+                let der: Vec<f64> = study
+                    .inputs
+                    .iter()
+                    .map(|i| l.row(i.param, ko).derivative())
+                    .collect();
+                Some((
+                    der.clone(),
+                    der,
+                    study.inputs.iter().map(|i| l.point[i.param]).collect(),
+                ))
+            }
+            _ => None,
+        };
+        if let (Some((partial, total, xs)), Some(f0), Some(ko)) = (local_ders, &f0, ko) {
+            let f = f0[ko];
+            let el: Vec<f64> = total
                 .iter()
-                .map(|i| l.row(i.param, ko).derivative())
-                .collect();
-            let el: Vec<f64> = study
-                .inputs
-                .iter()
-                .map(|i| l.row(i.param, ko).elasticity.unwrap_or(0.0))
+                .zip(&xs)
+                .map(|(g, x)| if f != 0.0 { x / f * g } else { 0.0 })
                 .collect();
             let contrib: Vec<f64> = study
                 .inputs
                 .iter()
-                .zip(&der)
+                .zip(&total)
                 .map(|(i, g)| (g * i.dist.variance().sqrt()).abs())
                 .collect();
-            let total: f64 = contrib.iter().map(|c| c * c).sum();
+            let sum: f64 = contrib.iter().map(|c| c * c).sum();
             let fosm: Vec<f64> = contrib
                 .iter()
-                .map(|c| if total > 0.0 { c * c / total } else { 0.0 })
+                .map(|c| if sum > 0.0 { c * c / sum } else { 0.0 })
                 .collect();
-            measures.push(("local_derivative".into(), der));
+            measures.push(("total_derivative".into(), total));
+            if !study.derived.is_empty() {
+                measures.push(("partial_derivative".into(), partial));
+            }
             measures.push(("elasticity".into(), el));
-            measures.push(("uncertainty_contribution".into(), contrib));
-            measures.push(("fosm_share".into(), fosm));
+            measures.push(("spread_contribution".into(), contrib));
+            measures.push(("spread_fosm_share".into(), fosm));
         }
         let pick = |rows: &[Tidy], index: &str, method: &str| -> Option<Vec<f64>> {
             let v: Vec<f64> = names
@@ -695,4 +755,80 @@ pub fn analyze(
         }
     }
     res
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampling::distributions::Distribution;
+
+    fn small() -> Study {
+        let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/studies/small.toml");
+        crate::study::load(&p).unwrap()
+    }
+
+    fn ranking<'a>(res: &'a GlobalResults, measure: &str, param: &str) -> Option<&'a Ranking> {
+        res.rankings
+            .iter()
+            .find(|r| r.output == "p" && r.measure == measure && r.parameter == param)
+    }
+
+    #[test]
+    fn rankings_use_total_derivatives_through_derived_parameters() {
+        // small.toml varies w_w, and m = 2.0 + 4·0.06925·w_w/0.00762 is derived from it.
+        let study = small();
+        let model = study.model.build();
+        let names: Vec<String> = study
+            .outputs
+            .iter()
+            .map(|&k| model.outputs()[k].key.to_string())
+            .collect();
+        let res = analyze(
+            &study,
+            Some(model.as_ref()),
+            &names,
+            &Evaluated::default(),
+            None,
+        );
+        let reg = study.registry;
+        let (ww, m) = (reg.index("w_w").unwrap(), reg.index("m").unwrap());
+        // The base point carries the derived mass.
+        let mut x = study.base.values.clone();
+        x[m] = 2.0 + 4.0 * 0.06925 * x[ww] / 0.00762;
+        let p = model.outputs().iter().position(|o| o.key == "p").unwrap();
+        let d = |k: usize| {
+            let mut g = vec![0.0; model.outputs().len()];
+            model.derivative(&x, k, &mut g).unwrap().unwrap();
+            g[p]
+        };
+        let partial = d(ww);
+        let total = partial + d(m) * 4.0 * 0.06925 / 0.00762;
+        let rel = |a: f64, b: f64| ((a - b) / b).abs();
+        let t = ranking(&res, "total_derivative", "w_w").unwrap().value;
+        assert!(rel(t, total) < 1e-8, "{t} vs {total}");
+        assert!(rel(total, partial) > 1e-3, "the coupling must matter here");
+        let pd = ranking(&res, "partial_derivative", "w_w").unwrap().value;
+        assert!(rel(pd, partial) < 1e-12, "{pd} vs {partial}");
+        // One meaning per name: the rankings' contribution uses the [vary] spread.
+        assert!(ranking(&res, "uncertainty_contribution", "w_w").is_none());
+        assert!(ranking(&res, "local_derivative", "w_w").is_none());
+        let sd = match study.inputs[0].dist {
+            Distribution::Uniform { low, high } => (high - low) / 12f64.sqrt(),
+            ref other => panic!("w_w is uniform in small.toml, got {other:?}"),
+        };
+        let c = ranking(&res, "spread_contribution", "w_w").unwrap().value;
+        assert!(rel(c, total.abs() * sd) < 1e-8, "{c}");
+        // Elasticity from the total derivative at the base point.
+        let mut f = vec![0.0; model.outputs().len()];
+        model.evaluate(&x, &mut f).unwrap();
+        let e = ranking(&res, "elasticity", "w_w").unwrap().value;
+        assert!(rel(e, x[ww] / f[p] * total) < 1e-8, "{e}");
+        let shares: f64 = res
+            .rankings
+            .iter()
+            .filter(|r| r.output == "p" && r.measure == "spread_fosm_share")
+            .map(|r| r.value)
+            .sum();
+        assert!((shares - 1.0).abs() < 1e-12);
+    }
 }
