@@ -154,6 +154,9 @@ fn gradient(study: &Study, model: &dyn Model, x: &[f64]) -> Option<Vec<Vec<f64>>
     derivatives(study, model, x).map(|(_, total)| total)
 }
 
+/// Derivatives indexed `[output][input]`.
+type Gradients = Vec<Vec<f64>>;
+
 /// Partial (derived parameters held fixed) and total (through the derived parameters)
 /// derivatives of every kept output with respect to each varied input at `x`, indexed
 /// `[output][input]`: AD through the model, central differences through the derived
@@ -162,7 +165,7 @@ fn derivatives(
     study: &Study,
     model: &dyn Model,
     x: &[f64],
-) -> Option<(Vec<Vec<f64>>, Vec<Vec<f64>>)> {
+) -> Option<(Gradients, Gradients)> {
     let m = model.outputs().len();
     let mut partial = vec![vec![0.0; m]; study.registry.len()];
     let mut needed: Vec<usize> = study.inputs.iter().map(|i| i.param).collect();
