@@ -5,8 +5,8 @@ Bring-your-own-model path, end to end: `grouser sample` writes a Saltelli design
 Ishigami function, this script evaluates the function in NumPy (the "external model"),
 `grouser analyze` computes the indices, and SALib 1.6 `sobol.analyze` computes them from
 the same rows. The point estimates of S1 (Saltelli 2010), ST (Jansen) and S2 (Saltelli
-2002) must agree to 1e-10 (bootstrap intervals differ by construction: different random
-streams).
+2002) must agree to 1e-10 (grouser's intervals come from the design's 8 independent
+scramblings, SALib's from a bootstrap: they differ by construction).
 
 Usage: salib_compare.py [GROUSER_BIN]   (default: target/release/grouser)
 Run with the venv from scripts/pyenv.sh. Exits non-zero on any disagreement.
@@ -47,7 +47,7 @@ n = 1024
 second_order = true
 
 [analysis]
-sobol = { bootstrap = 0 }
+sobol = true
 """
 
 

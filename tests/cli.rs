@@ -1026,3 +1026,258 @@ n = 8
         .collect();
     assert_eq!(keys, ["k_x", "K_c", "phi", "a1"]);
 }
+
+// ---------------------------------------------------------------------------------------
+// Default outputs of every model configuration
+
+/// Every model × mode runs a sampling study with its default outputs and writes a
+/// samples.parquet whose column names are unique (an output never takes a parameter's
+/// name), and keeping an output that only echoes an input is refused by `validate`.
+#[test]
+fn every_model_and_mode_runs_with_its_default_outputs() {
+    use polars::prelude::*;
+    let tmp = TempDir::new("outputs");
+    let r = root();
+    let wheel = r.join("data/measurements/pavlov-johnson-grouser-wheel.toml");
+    let mut cases: Vec<(String, String, String, String)> = Vec::new();
+    for (form, soil) in [
+        ("bekker", "ishigami-2007-regolith"),
+        ("reece", "mars-sand-reece"),
+        ("reece-k", "wong-reece-1967-loose-sand"),
+    ] {
+        for slip in ["ratio", "kinematic"] {
+            for sinkage in ["entry-angle", "load"] {
+                let sv = if slip == "ratio" {
+                    "s = 0.2"
+                } else {
+                    "v = 0.04, omega = 1.0"
+                };
+                let kv = if sinkage == "load" {
+                    "W = 20.0"
+                } else {
+                    "theta_en = 0.4"
+                };
+                cases.push((
+                    format!("wong-{form}-{slip}-{sinkage}"),
+                    format!(
+                        "name = \"wong-reece\"\nform = \"{form}\"\nslip = \"{slip}\"\nsinkage = \"{sinkage}\""
+                    ),
+                    format!(
+                        "sets = [\"{}\", \"{}\"]\nvalues = {{ beta = 0.0, kappa_ex = 0.5, rho = 1600.0, {sv}, {kv} }}",
+                        wheel.display(),
+                        r.join(format!("data/soils/{soil}.toml")).display()
+                    ),
+                    "phi = { dist = \"relative\", spread = 0.05 }".into(),
+                ));
+            }
+        }
+    }
+    let paper_sets = format!(
+        "sets = [\"{}\", \"{}\"]",
+        r.join("data/rovers/khm.toml").display(),
+        r.join("data/soils/paper-table2.toml").display()
+    );
+    for preset in ["literal", "best-supported", "paper-calibrated"] {
+        cases.push((
+            format!("paper-{preset}"),
+            format!("name = \"paper-2023\"\npreset = \"{preset}\""),
+            paper_sets.clone(),
+            "w_w = { dist = \"relative\", spread = 0.05 }".into(),
+        ));
+    }
+    for (name, n) in [("ishigami", 3), ("g-function", 6), ("linear", 5)] {
+        let values = (1..=n)
+            .map(|i| format!("x{i} = 0.5"))
+            .collect::<Vec<_>>()
+            .join(", ");
+        cases.push((
+            name.into(),
+            format!("name = \"{name}\""),
+            format!("values = {{ {values} }}"),
+            "x1 = { dist = \"uniform\", low = 0.1, high = 0.9 }".into(),
+        ));
+    }
+    let mut failures = Vec::new();
+    for (tag, model, base, vary) in &cases {
+        let f = tmp.join(&format!("{tag}.toml"));
+        fs::write(
+            &f,
+            format!(
+                "[study]\nname = \"{tag}\"\nseed = 1\noutput = \"{tag}\"\n[model]\n{model}\n[base]\n{base}\n[vary]\n{vary}\n[design]\nkind = \"monte-carlo\"\nn = 8\n"
+            ),
+        )
+        .unwrap();
+        let o = grouser(tmp.path(), &["run", s(&f)]);
+        if code(&o) != Some(0) {
+            failures.push(format!("{tag}: {:?}\n{}", o.status, stderr(&o)));
+            continue;
+        }
+        let file = fs::File::open(tmp.join(tag).join("samples.parquet")).unwrap();
+        let df = ParquetReader::new(file).finish().unwrap();
+        let mut names: Vec<String> = df
+            .get_column_names()
+            .iter()
+            .map(|c| c.to_string())
+            .collect();
+        let n = names.len();
+        names.sort();
+        names.dedup();
+        if names.len() != n {
+            failures.push(format!("{tag}: duplicate columns in {names:?}"));
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+
+    // Keeping an echo of an input is an error that names it and the fix.
+    let (tag, model, base, vary) = &cases[1]; // wong-reece, bekker, ratio, load
+    assert!(tag.ends_with("ratio-load"), "{tag}");
+    let f = tmp.join("echo.toml");
+    fs::write(
+        &f,
+        format!(
+            "[study]\nname = \"echo\"\nseed = 1\n[model]\n{model}\n[base]\n{base}\n[vary]\n{vary}\n[outputs]\nkeep = [\"DP\", \"W\"]\n[design]\nkind = \"monte-carlo\"\nn = 8\n"
+        ),
+    )
+    .unwrap();
+    let o = grouser(tmp.path(), &["validate", s(&f)]);
+    expect_code(&o, 2, "validate a study keeping an echoed input");
+    let e = stderr(&o);
+    assert!(
+        e.contains("outputs.keep") && e.contains("`W` is an input") && e.contains("W_N"),
+        "{e}"
+    );
+}
+
+// ---------------------------------------------------------------------------------------
+// The reference study
+
+/// The bundled reference study runs the paper-calibrated reading: p > 0 in every sample,
+/// p at the base point is the reproduction report's, every kept output is converged by the
+/// stated rule, the Sobol' intervals come from the design's replicates, and nothing is
+/// reported physically impossible.
+#[test]
+fn reference_study_is_coherent_converged_and_matches_the_report() {
+    use grouser::model::Model;
+    use polars::prelude::*;
+    let tmp = TempDir::new("reference");
+    let study = root().join("studies/reference.toml");
+    let o = grouser(tmp.path(), &["run", s(&study), "--out", "ref"]);
+    expect_code(&o, 0, "run the reference study");
+    let err = stderr(&o);
+    let read = |f: &str| {
+        ParquetReader::new(fs::File::open(tmp.join("ref").join(f)).unwrap())
+            .finish()
+            .unwrap()
+    };
+    let samples = read("samples.parquet");
+    let p = samples.column("p_m").unwrap().f64().unwrap();
+    assert_eq!(p.null_count(), 0);
+    let neg = p.iter().filter(|v| v.unwrap() <= 0.0).count();
+    assert_eq!(neg, 0, "{neg} of {} samples have p <= 0", samples.height());
+    assert!(!err.contains("physically impossible"), "{err}");
+
+    // p at the base point: the reproduction's best-supported (calibrated) value.
+    let model =
+        grouser::model::paper::PaperModel::new(grouser::analysis::reproduction::paper_calibrated());
+    let mut out = vec![0.0; model.outputs().len()];
+    model
+        .evaluate(&grouser::model::paper::REFERENCE, &mut out)
+        .unwrap();
+    let local = read("local.parquet");
+    let f = local
+        .column("f")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .get(
+            local
+                .column("output")
+                .unwrap()
+                .str()
+                .unwrap()
+                .iter()
+                .position(|o| o == Some("p"))
+                .unwrap(),
+        )
+        .unwrap();
+    assert_eq!(f, out[grouser::model::paper::out::P]);
+    let report = fs::read_to_string(root().join("docs/paper-reproduction.md")).unwrap();
+    let line = report
+        .lines()
+        .find(|l| l.starts_with("| p at the reference, m |"))
+        .unwrap();
+    let printed: f64 = line
+        .trim_end_matches('|')
+        .rsplit('|')
+        .next()
+        .unwrap()
+        .trim()
+        .parse()
+        .unwrap();
+    assert!(
+        ((f - printed) / printed).abs() < 0.006,
+        "p = {f} at the base point, the report prints {printed}"
+    );
+
+    // A converged verdict for every kept output, printed and written.
+    for out in ["p", "v", "F_n", "F_tx", "F_g", "F_x"] {
+        assert!(
+            err.lines().any(|l| l.trim_start().starts_with(out)
+                && l.split_whitespace().nth(1) == Some("converged")),
+            "no converged verdict for {out}:\n{err}"
+        );
+    }
+    let v = read("verdicts.parquet");
+    let verdicts: Vec<&str> = v
+        .column("verdict")
+        .unwrap()
+        .str()
+        .unwrap()
+        .iter()
+        .map(|x| x.unwrap())
+        .collect();
+    assert_eq!(verdicts, vec!["converged"; 6]);
+    let sobol = read("sobol.parquet");
+    let ci = sobol.column("ci_method").unwrap().str().unwrap();
+    assert!(ci.iter().all(|c| c == Some("rqmc-student-t(8)")));
+}
+
+/// Item 8 of issue 10: each varied parameter's distribution is centred on the base value
+/// (the local point is the centre of the global study) and its sd is the data file's sd
+/// (one spread for both analyses), and docs/uncertainty.md covers every one of them.
+#[test]
+fn reference_study_spreads_match_the_data_and_are_centred() {
+    let study = grouser::study::load(&root().join("studies/reference.toml")).unwrap();
+    let doc = fs::read_to_string(root().join("docs/uncertainty.md")).unwrap();
+    assert!(!study.inputs.is_empty());
+    for i in &study.inputs {
+        let spec = study.registry.specs[i.param];
+        let base = study.base.values[i.param];
+        let mean = i.dist.mean();
+        assert!(
+            ((mean - base) / base).abs() < 2e-3,
+            "{}: distribution mean {mean} vs base value {base}",
+            spec.key
+        );
+        let sd = i.dist.variance().sqrt();
+        let data = study.base.uncertainty[i.param]
+            .unwrap_or_else(|| panic!("{}: the data file gives no sd", spec.key));
+        assert!(
+            ((sd - data) / data).abs() < 0.01,
+            "{}: distribution sd {sd} vs data sd {data}",
+            spec.key
+        );
+        assert!(
+            doc.contains(&format!("| {}, ", spec.symbol))
+                || doc.contains(&format!("| {}, ", spec.key)),
+            "docs/uncertainty.md has no row for {} ({})",
+            spec.key,
+            spec.symbol
+        );
+    }
+    // The local point is the paper's reference point, derived mass included.
+    assert_eq!(
+        study.base_point(),
+        grouser::model::paper::REFERENCE.to_vec()
+    );
+}

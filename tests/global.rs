@@ -1,6 +1,6 @@
 //! End-to-end acceptance of the global analyses through the real binary, against the
-//! analytic values of `../shared/reference/sensitivity-benchmarks.md`: Ishigami Sobol'
-//! indices with bootstrap coverage, PCE from at most 2000 runs, DGSM from exact gradients,
+//! analytic values of `docs/sensitivity-benchmarks.md`: Ishigami Sobol' indices with the
+//! coverage of their (replicated RQMC) intervals, PCE from at most 2000 runs, DGSM from exact gradients,
 //! Morris μ*₂ = 7.875, a linear model's shares, and failed rows dropped and counted.
 
 use polars::prelude::*;
@@ -132,12 +132,15 @@ fn ishigami_sobol_indices_match_exact_values_and_lie_in_their_intervals() {
         &t.0,
         &ishigami_study(
             "kind = \"saltelli\"\nn = 16384\nsecond_order = true",
-            "sobol = { bootstrap = 100 }\ndgsm = true",
+            "sobol = { confidence = 0.95 }\ndgsm = true",
         ),
         &[],
     );
     let rows = tidy(&t.0.join("out/sobol.parquet"));
     assert_one_estimate_per_measure(&rows, "sobol.parquet");
+    // Ten nominal 95 % intervals (honest ones: the replicates'): expect about one miss in
+    // twenty, allow two of ten; every estimate within 0.01 of the exact value.
+    let mut outside = Vec::new();
     for (k, p) in ["x1", "x2", "x3"].iter().enumerate() {
         for (idx, m, exact) in [
             ("S1", "saltelli-2010", S1[k]),
@@ -152,15 +155,24 @@ fn ishigami_sobol_indices_match_exact_values_and_lie_in_their_intervals() {
             );
             let (lo, hi) = (r.4.unwrap(), r.5.unwrap());
             assert!(
-                lo <= exact && exact <= hi,
-                "{p} {idx} {m}: exact {exact} outside [{lo}, {hi}]"
+                lo < r.3 && r.3 < hi && hi - lo < 0.05,
+                "{p} {idx} {m}: [{lo}, {hi}]"
             );
+            if !(lo <= exact && exact <= hi) {
+                outside.push(format!("{p} {idx} {m}: exact {exact} outside [{lo}, {hi}]"));
+            }
             assert_eq!(r.6, 16384);
         }
     }
     let s13 = find(&rows, "x1:x3", "S2", "saltelli-2002");
     assert!((s13.3 - S13).abs() < 0.01, "S13 {}", s13.3);
-    assert!(s13.4.unwrap() <= S13 && S13 <= s13.5.unwrap());
+    if !(s13.4.unwrap() <= S13 && S13 <= s13.5.unwrap()) {
+        outside.push(format!(
+            "S13: exact {S13} outside [{:?}, {:?}]",
+            s13.4, s13.5
+        ));
+    }
+    assert!(outside.len() <= 2, "{outside:?}");
     // DGSM from exact gradients on the A and B rows, within 2 %
     let d = tidy(&t.0.join("out/dgsm.parquet"));
     assert_one_estimate_per_measure(&d, "dgsm.parquet");
@@ -181,6 +193,13 @@ fn ishigami_sobol_indices_match_exact_values_and_lie_in_their_intervals() {
             ST[k]
         );
     }
+    // The intervals come from the design's 8 independent scramblings, and say so.
+    let md = grouser::output::read_metadata(&t.0.join("out/sobol.parquet")).unwrap();
+    assert!(
+        md.iter()
+            .any(|(k, v)| k == "grouser.sobol_intervals" && v == "rqmc-student-t(8)"),
+        "{md:?}"
+    );
     // convergence table exists with the stated rule
     let md = grouser::output::read_metadata(&t.0.join("out/convergence.parquet")).unwrap();
     assert!(
@@ -200,7 +219,7 @@ fn g_function_first_and_total_order() {
             "x{i} = {{ dist = \"uniform\", low = 0.0, high = 1.0 }}\n"
         ));
     }
-    s.push_str("[design]\nkind = \"saltelli\"\nn = 4096\n[analysis]\nsobol = { bootstrap = 50 }\n");
+    s.push_str("[design]\nkind = \"saltelli\"\nn = 16384\n[analysis]\nsobol = true\n");
     run(&t.0, &s, &[]);
     let rows = tidy(&t.0.join("out/sobol.parquet"));
     let a = [78.0f64, 12.0, 0.5, 2.0, 97.0, 33.0];
@@ -281,7 +300,7 @@ fn linear_model_shares_are_analytic() {
             "x{i} = {{ dist = \"uniform\", low = 0.0, high = 1.0 }}\n"
         ));
     }
-    s.push_str("[design]\nkind = \"saltelli\"\nn = 4096\n[analysis]\nsobol = { bootstrap = 20 }\n");
+    s.push_str("[design]\nkind = \"saltelli\"\nn = 4096\n[analysis]\nsobol = true\n");
     run(&t.0, &s, &[]);
     let rows = tidy(&t.0.join("out/sobol.parquet"));
     for k in 1..=5 {
@@ -298,7 +317,7 @@ fn failed_rows_are_dropped_consistently_and_counted() {
     let study = t.0.join("study.toml");
     std::fs::write(
         &study,
-        ishigami_study("kind = \"saltelli\"\nn = 1024", "sobol = { bootstrap = 0 }"),
+        ishigami_study("kind = \"saltelli\"\nn = 1024", "sobol = true"),
     )
     .unwrap();
     let design = t.0.join("design.parquet");

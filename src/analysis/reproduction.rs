@@ -313,6 +313,25 @@ pub fn term_derivatives() -> Result<[[f64; 22]; 3], Invalid> {
     Ok(d)
 }
 
+/// The `paper-calibrated` preset: the best-supported reading with the three force weights
+/// fitted on `DEFAULT_CALIBRATION`, one wheel, T = 1 s — the reading that reproduces the
+/// paper's Tables III–IV (`docs/paper-reproduction.md`, whose "best supported" column is
+/// exactly this model). The weights are computed here (AD derivatives and a 7 × 3 least
+/// squares, once per process), never typed in. They absorb the wheel count and the time
+/// factor, which the paper does not state, so the preset keeps `wheels = 1`.
+pub fn paper_calibrated() -> PaperOptions {
+    static WEIGHTS: std::sync::OnceLock<Weights> = std::sync::OnceLock::new();
+    let weights = *WEIGHTS.get_or_init(|| {
+        let d = term_derivatives().expect("the paper's reference point is in the model's domain");
+        let cal: Vec<usize> = DEFAULT_CALIBRATION.iter().map(|k| position(k)).collect();
+        fit_weights(&d, &cal).expect("the default calibration set separates the three terms")
+    });
+    PaperOptions {
+        weights,
+        ..PaperOptions::best_supported()
+    }
+}
+
 fn combine(w: &Weights, d: &[[f64; 22]; 3], k: usize) -> f64 {
     w.normal * d[0][k] + w.shear * d[1][k] + w.grouser * d[2][k]
 }
@@ -1295,6 +1314,20 @@ mod tests {
         let mut order = PRINTED_ORDER.to_vec();
         order.sort_unstable();
         assert_eq!(order, (0..22).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn paper_calibrated_preset_is_the_reports_best_reading() {
+        let r = reproduce(&DEFAULT_CALIBRATION);
+        let preset = paper_calibrated();
+        assert_eq!(preset, r.best_options);
+        assert_eq!(preset.wheels, 1);
+        let m = PaperModel::new(preset);
+        let mut o = vec![0.0; m.outputs().len()];
+        m.evaluate(&REFERENCE, &mut o).unwrap();
+        assert_eq!(o[out::P], r.best.p);
+        // NOTES.md: dp/dm = -3.82e-4 implies p(T = 1 s) ≈ 8.7e-4 m.
+        assert!((o[out::P] - 8.7e-4).abs() < 0.05e-4, "{}", o[out::P]);
     }
 
     #[test]

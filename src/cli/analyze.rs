@@ -72,12 +72,15 @@ pub(super) fn cmd_analyze(
     let _lock = lock_folder(&dir)?;
     let md = output::study_metadata(&study, model.as_ref(), rows as u64);
     let files = output::global::write_global(&dir, &res, &md)?;
+    let mut tabled: Vec<&str> = Vec::new();
     for n in &names {
         let t = output::summary::rankings(&res, n, n);
         if !t.is_empty() {
             println!("{t}");
+            tabled.push(n);
         }
     }
+    print!("{}", output::summary::verdicts(&res.verdicts, &tabled));
     println!(
         "analysed {} outputs of {rows} rows; wrote {} in {}",
         names.len(),

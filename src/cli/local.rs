@@ -14,7 +14,7 @@ pub(super) fn cmd_local(path: &Path, out: Option<PathBuf>) -> Result<u8, Fail> {
     let opts = study.analyses.local.clone().unwrap_or_default();
     let r = local_analysis(
         model.as_ref(),
-        &study.base.values,
+        &study.base_point(),
         &study.base.uncertainty,
         &opts,
     )

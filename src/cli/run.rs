@@ -13,6 +13,7 @@ use super::signals::{self, RunProgress};
 use grouser::analysis::local::local_analysis;
 use grouser::model::Model;
 use grouser::output::{self, Manifest, ParquetChunkStore, checkpoint, files};
+use grouser::runner::analyze;
 use grouser::runner::{self, Plan};
 use grouser::study::Study;
 use std::path::{Path, PathBuf};
@@ -377,7 +378,7 @@ pub(super) fn finish_outputs(
     let local = match &study.analyses.local {
         Some(opts) => {
             progress.phase("local analysis at the base point");
-            let r = local_analysis(model, &study.base.values, &study.base.uncertainty, opts)
+            let r = local_analysis(model, &study.base_point(), &study.base.uncertainty, opts)
                 .map_err(|e| Fail::input(format!("the base point cannot be evaluated: {e}")))?;
             record_output(manifest, root, "local.parquet")?;
             // Without a samples file, local.parquet carries the study text.
@@ -396,24 +397,25 @@ pub(super) fn finish_outputs(
         || study.analyses.regression
         || study.analyses.dgsm
         || study.analyses.pce.is_some();
+    let names: Vec<String> = study
+        .outputs
+        .iter()
+        .map(|&k| model.outputs()[k].key.to_string())
+        .collect();
+    let mut res = analyze::GlobalResults::default();
+    let mut tabled: Vec<&str> = Vec::new();
     if wants_global && plan.n_chunks > 0 {
         // The analyses hold every row's inputs and outputs in memory.
         let cols = (study.registry.len() + study.outputs.len() + 4) as u64;
         check_memory(rows, cols, "the global analyses").map_err(Fail::runtime)?;
         progress.phase("reading the evaluated rows back");
         let ev = output::global::read_evaluated(&root.join("samples.parquet"), study, model)?;
-        let names: Vec<String> = study
-            .outputs
-            .iter()
-            .map(|&k| model.outputs()[k].key.to_string())
-            .collect();
         progress.phase(&format!(
-            "global analyses of {} outputs over {} rows (Sobol' with bootstrap and convergence, ...)",
+            "global analyses of {} outputs over {} rows (Sobol' with its intervals and convergence, ...)",
             names.len(),
             ev.valid.len()
         ));
-        let res =
-            grouser::runner::analyze::analyze(study, Some(model), &names, &ev, local.as_ref());
+        res = analyze::analyze(study, Some(model), &names, &ev, local.as_ref());
         progress.phase("writing the analysis tables");
         for name in output::global::GLOBAL_FILES {
             record_output(manifest, root, name)?;
@@ -438,9 +440,13 @@ pub(super) fn finish_outputs(
             let t = output::summary::rankings(&res, o.key, &label);
             if !t.is_empty() {
                 println!("{t}");
+                tabled.push(o.key);
             }
         }
         println!("wrote {}", files.join(", "));
+    } else {
+        let outs: Vec<&str> = names.iter().map(String::as_str).collect();
+        res.verdicts = analyze::verdicts(study, &outs, &res);
     }
     if !wants_global {
         print_plain_results(study, model, root, plan.n_chunks > 0, rows, local.as_ref())?;
@@ -463,6 +469,17 @@ pub(super) fn finish_outputs(
         }
     }
     progress.done();
+    for i in implausible_rows(study, model, &names, chunk_dirs, plan)? {
+        eprintln!(
+            "warning: output {}: {} of {} rows are physically impossible (first: sample {}): {}",
+            i.output, i.rows, i.of, i.first_row, i.reason
+        );
+    }
+    // The convergence verdict of every kept output: in its ranking table above, or here.
+    print!(
+        "{}",
+        output::summary::verdicts(&res.verdicts, &tabled)
+    );
     Ok(())
 }
 
@@ -505,4 +522,39 @@ fn print_plain_results(
         super::local::print_tables(study, model, r);
     }
     Ok(())
+}
+
+/// The rows whose outputs the model calls physically impossible, counted chunk by chunk
+/// (memory bounded by the chunk size, whatever the number of rows).
+fn implausible_rows(
+    study: &Study,
+    model: &dyn Model,
+    names: &[String],
+    chunk_dirs: &[PathBuf],
+    plan: &Plan,
+) -> Result<Vec<analyze::Implausible>, Fail> {
+    let mut all: Vec<analyze::Implausible> = Vec::new();
+    let mut valid = 0u64;
+    for c in 0..plan.n_chunks {
+        let Some(path) = chunk_dirs
+            .iter()
+            .map(|d| checkpoint::chunk_path(d, c))
+            .find(|p| p.exists())
+        else {
+            continue;
+        };
+        let ev = output::global::read_evaluated(&path, study, model)?;
+        valid += ev.valid.iter().filter(|&&v| v).count() as u64;
+        for mut i in analyze::implausible(study, model, names, &ev) {
+            i.first_row += c * plan.chunk;
+            match all.iter_mut().find(|a| a.output == i.output) {
+                Some(a) => a.rows += i.rows,
+                None => all.push(i),
+            }
+        }
+    }
+    for a in &mut all {
+        a.of = valid;
+    }
+    Ok(all)
 }

@@ -151,6 +151,13 @@ pub trait Model: Send + Sync {
     fn options(&self) -> Vec<(&'static str, String)> {
         Vec::new()
     }
+    /// Why the value `value` of output `output` at the point `x` is physically impossible
+    /// although the model evaluates it (e.g. a rover moving backwards under its own drive),
+    /// or `None`. Such rows stay in the results and the analyses; runs count and report them.
+    fn implausible(&self, x: &[f64], output: usize, value: f64) -> Option<&'static str> {
+        let _ = (x, output, value);
+        None
+    }
 }
 
 /// Seed a vector of duals with derivative direction `k`.

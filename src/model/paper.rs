@@ -582,6 +582,12 @@ impl Model for PaperModel {
             ("grouser_angle", o.grouser_angle.to_string()),
         ]
     }
+
+    fn implausible(&self, x: &[f64], output: usize, value: f64) -> Option<&'static str> {
+        (matches!(output, out::P | out::V | out::F_X) && value < 0.0 && x[idx::S] >= 0.0).then_some(
+            "negative under a driving slip (s >= 0): the net force opposes the drive, so p(T) = F_x·T²/(2m) has the rover move backwards under its own drive, which no real rover does (it would stall); the fixed-slip propagation of Eq. 1 cannot represent that",
+        )
+    }
 }
 
 // ---------------------------------------------------------------------------------------

@@ -6,7 +6,7 @@
 
 use super::{pl, read, write_atomic};
 use crate::model::Model;
-use crate::runner::analyze::{Evaluated, GlobalResults, Tidy};
+use crate::runner::analyze::{Evaluated, GlobalResults, Tidy, Verdict, VerdictStatus};
 use crate::study::Study;
 use polars::prelude::*;
 use std::io;
@@ -76,12 +76,16 @@ fn tidy_frame(rows: &[Tidy]) -> io::Result<DataFrame> {
             "method".into(),
             rows.iter().map(|r| r.method.clone()).collect::<Vec<_>>(),
         ),
+        Column::new(
+            "ci_method".into(),
+            rows.iter().map(|r| r.ci_method.clone()).collect::<Vec<_>>(),
+        ),
     ];
     DataFrame::new(rows.len(), cols).map_err(pl)
 }
 
 /// Every file `write_global` may write.
-pub const GLOBAL_FILES: [&str; 9] = [
+pub const GLOBAL_FILES: [&str; 10] = [
     "sobol.parquet",
     "morris.parquet",
     "regression.parquet",
@@ -89,6 +93,7 @@ pub const GLOBAL_FILES: [&str; 9] = [
     "pce.parquet",
     "active.parquet",
     "convergence.parquet",
+    "verdicts.parquet",
     "rankings.parquet",
     "agreement.parquet",
 ];
@@ -113,7 +118,14 @@ pub fn write_global(
         }
         let mut df = tidy_frame(rows)?;
         let f = format!("{name}.parquet");
-        write_atomic(&dir.join(&f), &mut df, Some(md.to_vec()))?;
+        let mut md = md.to_vec();
+        if name == "sobol" {
+            md.push((
+                "grouser.sobol_intervals".into(),
+                res.sobol_intervals.clone(),
+            ));
+        }
+        write_atomic(&dir.join(&f), &mut df, Some(md))?;
         written.push(f);
     }
     if !res.convergence.is_empty() {
@@ -163,6 +175,49 @@ pub fn write_global(
         ));
         write_atomic(&dir.join("convergence.parquet"), &mut df, Some(md))?;
         written.push("convergence.parquet".into());
+    }
+    if !res.verdicts.is_empty() {
+        let v = &res.verdicts;
+        let text = |f: &dyn Fn(&Verdict) -> String| v.iter().map(f).collect::<Vec<_>>();
+        let mut df = DataFrame::new(
+            v.len(),
+            vec![
+                Column::new("output".into(), text(&|x| x.output.clone())),
+                Column::new("measure".into(), text(&|x| x.measure.clone())),
+                Column::new(
+                    "verdict".into(),
+                    text(&|x| {
+                        match x.status {
+                            VerdictStatus::Converged => "converged",
+                            VerdictStatus::NotConverged => "not_converged",
+                            VerdictStatus::NotAssessed => "not_assessed",
+                        }
+                        .to_string()
+                    }),
+                ),
+                Column::new("n".into(), v.iter().map(|x| x.n).collect::<Vec<_>>()),
+                Column::new("unit".into(), text(&|x| x.unit.to_string())),
+                Column::new(
+                    "ratio".into(),
+                    v.iter()
+                        .map(|x| x.ratio.is_finite().then_some(x.ratio))
+                        .collect::<Vec<_>>(),
+                ),
+                Column::new(
+                    "limiting_parameter".into(),
+                    text(&|x| x.limiting_parameter.clone()),
+                ),
+                Column::new(
+                    "suggested_n".into(),
+                    v.iter().map(|x| x.suggested_n).collect::<Vec<_>>(),
+                ),
+                Column::new("rule".into(), text(&|x| x.rule.clone())),
+                Column::new("note".into(), text(&|x| x.note.clone())),
+            ],
+        )
+        .map_err(pl)?;
+        write_atomic(&dir.join("verdicts.parquet"), &mut df, Some(md.to_vec()))?;
+        written.push("verdicts.parquet".into());
     }
     if !res.rankings.is_empty() {
         let r = &res.rankings;

@@ -4,7 +4,7 @@
 //! status with their reasons grouped without the values embedded in them. Every table fits
 //! in 100 columns and formats numbers one way.
 
-use crate::runner::analyze::{GlobalResults, Tidy};
+use crate::runner::analyze::{GlobalResults, Tidy, Verdict, VerdictStatus};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
@@ -79,8 +79,8 @@ pub fn rankings(res: &GlobalResults, output: &str, label: &str) -> String {
     };
     let key = |p: &str| -> f64 {
         match gname {
-            "" => local(p, "uncertainty_contribution")
-                .or_else(|| local(p, "local_derivative"))
+            "" => local(p, "spread_contribution")
+                .or_else(|| local(p, "total_derivative"))
                 .unwrap_or(0.0)
                 .abs(),
             g => find(grows, p, g).map(|t| t.estimate).unwrap_or(f64::NAN),
@@ -97,11 +97,11 @@ pub fn rankings(res: &GlobalResults, output: &str, label: &str) -> String {
     let how = match gname {
         "ST" => format!("ranked by ST (Sobol', N = {n} base rows, 95 % intervals)"),
         "mu_star" => format!("ranked by mu* (Morris, {n} elementary effects, 95 % intervals)"),
-        _ => "ranked by |∂f/∂x|·σ at the base point".into(),
+        _ => "ranked by |∂f/∂x|·σ at the base point (σ: the [vary] spread)".into(),
     };
     let _ = writeln!(s, "{label}: {how}");
     let has = |m: &str| params.iter().any(|p| local(p, m).is_some());
-    let (uc, el) = (has("uncertainty_contribution"), has("elasticity"));
+    let (uc, el) = (has("spread_contribution"), has("elasticity"));
     let second = if gname == "ST" { "S1" } else { "" };
     let _ = write!(s, "{:>4} {:<10}", "rank", "parameter");
     if !gname.is_empty() {
@@ -134,7 +134,7 @@ pub fn rankings(res: &GlobalResults, output: &str, label: &str) -> String {
             let _ = write!(s, " {:<24}", est_ci(find(&res.sobol, p, "S1").as_ref()));
         }
         if uc {
-            let v = local(p, "uncertainty_contribution").unwrap_or(f64::NAN);
+            let v = local(p, "spread_contribution").unwrap_or(f64::NAN);
             let _ = write!(s, " {:>10}", sci(v));
         }
         if el {
@@ -154,12 +154,12 @@ pub fn rankings(res: &GlobalResults, output: &str, label: &str) -> String {
         .iter()
         .filter(|a| {
             a.output == output
-                && ["uncertainty_contribution", "elasticity", "S1"].contains(&a.measure_a.as_str())
+                && ["spread_contribution", "elasticity", "S1"].contains(&a.measure_a.as_str())
         })
         .map(|a| {
             format!(
                 "{} {:.2}/{:.2}",
-                a.measure_a.replace("uncertainty_contribution", "|∂f/∂x|·σ"),
+                a.measure_a.replace("spread_contribution", "|∂f/∂x|·σ"),
                 a.spearman,
                 a.kendall
             )
@@ -182,9 +182,13 @@ pub fn rankings(res: &GlobalResults, output: &str, label: &str) -> String {
     s
 }
 
-/// The convergence verdict of one output, from the `converged` flags the analysis wrote for
-/// each N of the nested subsets (the rule is `runner::analyze::CONVERGENCE_RULE`).
+/// The convergence verdict of one output: the analysis' `Verdict` when it computed one
+/// (the rule, the ratio it tests, the n the trend suggests), else the `converged` flags it
+/// wrote for each N of the nested subsets (the rule is `runner::analyze::CONVERGENCE_RULE`).
 pub fn convergence_verdict(res: &GlobalResults, output: &str) -> Option<String> {
+    if let Some(v) = res.verdicts.iter().find(|v| v.output == output) {
+        return Some(verdict_text(v));
+    }
     let mut by_n: BTreeMap<u64, bool> = BTreeMap::new();
     for c in res.convergence.iter().filter(|c| c.output == output) {
         by_n.insert(c.n_base, c.converged);
@@ -204,6 +208,66 @@ pub fn convergence_verdict(res: &GlobalResults, output: &str) -> Option<String> 
             "NOT converged at N = {n_max} (an ST half-width >= 10 % of the largest ST): raise n"
         )
     })
+}
+
+/// One verdict as a line: the status, where it was judged, the ratio the rule bounds, and
+/// what to do.
+pub fn verdict_text(v: &Verdict) -> String {
+    let status = v.status.label();
+    match v.status {
+        VerdictStatus::NotAssessed => format!("{status}: {}", v.note),
+        _ if v.measure == "loo_error" => format!(
+            "{status} at n = {} {} (leave-one-out error {:.2e}){}",
+            v.n,
+            v.unit,
+            v.ratio,
+            if v.note.is_empty() {
+                String::new()
+            } else {
+                format!("; {}", v.note)
+            }
+        ),
+        _ if v.ratio.is_nan() => format!("{status} at n = {} {}: {}", v.n, v.unit, v.note),
+        _ => format!(
+            "{status} at n = {} {} (largest {m} half-width {:.1} % of the largest {m}, {}){}",
+            v.n,
+            v.unit,
+            100.0 * v.ratio,
+            v.limiting_parameter,
+            if v.note.is_empty() {
+                String::new()
+            } else {
+                format!("; {}", v.note)
+            },
+            m = v.measure,
+        ),
+    }
+}
+
+/// The verdicts of the outputs not already shown in a ranking table (`tabled`), one line
+/// each, then every rule the verdicts apply, once.
+pub fn verdicts(verdicts: &[Verdict], tabled: &[&str]) -> String {
+    let mut s = String::new();
+    let rest: Vec<&Verdict> = verdicts
+        .iter()
+        .filter(|v| !tabled.contains(&v.output.as_str()))
+        .collect();
+    if !rest.is_empty() {
+        let _ = writeln!(s, "convergence:");
+        for v in &rest {
+            let _ = writeln!(s, "  {:<10} {}", v.output, verdict_text(v));
+        }
+    }
+    let mut rules: Vec<&str> = Vec::new();
+    for v in verdicts {
+        if !v.rule.is_empty() && !rules.contains(&v.rule.as_str()) {
+            rules.push(&v.rule);
+        }
+    }
+    for r in rules {
+        let _ = writeln!(s, "convergence rule: {r}");
+    }
+    s
 }
 
 /// A reason with the numbers it embeds replaced by `…`, so that rows failing for the same
@@ -419,14 +483,14 @@ mod tests {
                 .iter()
                 .flat_map(|p| {
                     [
-                        rank(p, "uncertainty_contribution", 4.2e-4),
+                        rank(p, "spread_contribution", 4.2e-4),
                         rank(p, "elasticity", -8.99),
                     ]
                 })
                 .collect(),
             agreement: vec![Agreement {
                 output: "p".into(),
-                measure_a: "uncertainty_contribution".into(),
+                measure_a: "spread_contribution".into(),
                 measure_b: "ST".into(),
                 spearman: 0.99,
                 kendall: 0.96,

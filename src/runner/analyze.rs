@@ -7,7 +7,7 @@ use crate::analysis::global::{active, dgsm, morris, pce, rank, regression, sobol
 use crate::analysis::local::{LocalOptions, LocalResult, local_analysis};
 use crate::model::Model;
 use crate::sampling::distributions::Distribution;
-use crate::study::{DesignSpec, Study};
+use crate::study::{DesignSpec, SaltelliBase, Study};
 
 /// The evaluated rows of a study, as plain columns.
 #[derive(Debug, Clone, Default)]
@@ -37,6 +37,16 @@ pub struct Tidy {
     pub ci_high: Option<f64>,
     pub n_used: u64,
     pub method: String,
+    /// How the interval was obtained (`rqmc-student-t(8)`, `bootstrap-percentile(100)`,
+    /// `normal-se`, or `none`).
+    pub ci_method: String,
+}
+
+impl Tidy {
+    fn with_ci(mut self, method: &str) -> Self {
+        self.ci_method = method.into();
+        self
+    }
 }
 
 /// One point of a convergence study (indices on nested subsets of the Sobol' design).
@@ -53,8 +63,419 @@ pub struct Convergence {
     pub converged: bool,
 }
 
+/// The convergence rule on one set of total indices: (holds, largest half-width / largest
+/// ST, position of the widest interval). Without intervals the rule cannot hold.
+fn st_rule(st: &[crate::analysis::global::stats::Estimate]) -> (bool, f64, usize) {
+    let max_st = st.iter().map(|e| e.value).fold(0.0f64, f64::max);
+    let (mut worst, mut at) = (0.0f64, 0);
+    for (i, e) in st.iter().enumerate() {
+        let hw = (e.ci_high - e.ci_low) / 2.0;
+        if hw.is_nan() || hw > worst {
+            worst = hw;
+            at = i;
+        }
+    }
+    let ratio = if max_st > 0.0 {
+        worst / max_st
+    } else {
+        f64::NAN
+    };
+    (ratio < 0.1, ratio, at)
+}
+
 /// The stated rule for "N is large enough".
-pub const CONVERGENCE_RULE: &str = "every ST has a 95 % bootstrap half-width below 10 % of the largest ST of that output (SALib #373's rule of thumb)";
+pub const CONVERGENCE_RULE: &str = "every ST has a 95 % half-width below 10 % of the largest ST of that output (SALib #373's rule of thumb)";
+
+/// Whether one output's estimates have converged by the study's stated rule.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum VerdictStatus {
+    /// The rule holds at the study's size.
+    Converged,
+    /// The rule does not hold: the estimates are not results yet.
+    NotConverged,
+    /// The rule cannot be applied (no sampling error, or no intervals): `note` says why.
+    NotAssessed,
+}
+
+impl VerdictStatus {
+    pub fn label(&self) -> &'static str {
+        match self {
+            VerdictStatus::Converged => "converged",
+            VerdictStatus::NotConverged => "NOT converged",
+            VerdictStatus::NotAssessed => "not assessed",
+        }
+    }
+}
+
+/// The convergence verdict for one output, as data (the CLI prints it; a report can reuse
+/// it): the rule, whether it holds, the ratio it tests, and the size the trend suggests.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Verdict {
+    pub output: String,
+    /// The estimates the rule is applied to (`ST`, `mu_star`, `nu`, `loo_error`, or empty).
+    pub measure: String,
+    pub rule: String,
+    pub status: VerdictStatus,
+    /// The size the verdict is for, in `unit`.
+    pub n: u64,
+    /// What `n` counts: `base rows`, `trajectories` or `rows`.
+    pub unit: &'static str,
+    /// The quantity the rule bounds (largest half-width over largest estimate, or the LOO
+    /// error); NaN when not assessed.
+    pub ratio: f64,
+    /// The parameter with the widest interval.
+    pub limiting_parameter: String,
+    /// Converged: the smallest nested size from which the rule held (where known).
+    /// Not converged: the size the trend of the nested subsets (or the 1/√n rate) suggests.
+    pub suggested_n: Option<u64>,
+    pub note: String,
+}
+
+/// The rule's threshold: half-widths below this fraction of the largest index.
+pub const CONVERGENCE_THRESHOLD: f64 = 0.1;
+
+/// The rule on Morris μ*.
+pub const MORRIS_RULE: &str = "every mu_star has a 95 % bootstrap half-width below 10 % of the largest mu_star of that output";
+
+/// The rule on DGSM ν.
+pub const DGSM_RULE: &str =
+    "every DGSM nu has a 95 % half-width below 10 % of the largest nu of that output";
+
+/// The rule on a PCE surrogate.
+pub const PCE_RULE: &str =
+    "the PCE's relative leave-one-out error is below 0.01 (1 % of the output variance)";
+
+/// Round `n` up to `multiple`·2^k (a whole number of replicates of power-of-two nets).
+fn round_up_pow2(n: f64, multiple: u64) -> u64 {
+    let per = (n / multiple as f64).max(1.0);
+    let k = per.log2().ceil().clamp(0.0, 40.0);
+    multiple * (1u64 << (k as u32))
+}
+
+/// Largest half-width / largest estimate over `rows` (one output, one index), and the
+/// parameter with the widest interval; `None` without intervals.
+fn interval_ratio<'a>(
+    rows: impl Iterator<Item = (&'a str, f64, f64, f64)>,
+) -> Option<(f64, String)> {
+    let (mut max_est, mut worst, mut at) = (0.0f64, -1.0f64, String::new());
+    for (p, est, lo, hi) in rows {
+        if !(lo.is_finite() && hi.is_finite()) {
+            return None;
+        }
+        max_est = max_est.max(est.abs());
+        let hw = (hi - lo) / 2.0;
+        if hw > worst {
+            worst = hw;
+            at = p.to_string();
+        }
+    }
+    (worst >= 0.0 && max_est > 0.0).then(|| (worst / max_est, at))
+}
+
+/// The convergence verdict of every kept output (`outs`) of a study whose analyses gave
+/// `res`; a study without sampling error (grid, local) gets `NotAssessed` with the reason.
+pub fn verdicts(study: &Study, outs: &[&str], res: &GlobalResults) -> Vec<Verdict> {
+    let verdict = |o: &str, measure: &str, rule: &str, status, n, unit, note: String| Verdict {
+        output: o.to_string(),
+        measure: measure.into(),
+        rule: rule.into(),
+        status,
+        n,
+        unit,
+        ratio: f64::NAN,
+        limiting_parameter: String::new(),
+        suggested_n: None,
+        note,
+    };
+    let mut out = Vec::new();
+    for &o in outs {
+        let v = match &study.design {
+            DesignSpec::Saltelli {
+                n,
+                base,
+                replicates,
+                ..
+            } if study.analyses.sobol.is_some() => {
+                let reps = if *base == SaltelliBase::Sobol {
+                    u64::from(*replicates)
+                } else {
+                    1
+                };
+                let constant = res
+                    .warnings
+                    .iter()
+                    .any(|w| w.starts_with(&format!("output {o} has zero variance")));
+                let mut sizes: Vec<u64> = res
+                    .convergence
+                    .iter()
+                    .filter(|c| c.output == o)
+                    .map(|c| c.n_base)
+                    .collect();
+                sizes.dedup();
+                let trend: Vec<(u64, f64, String)> = sizes
+                    .iter()
+                    .filter_map(|&nb| {
+                        interval_ratio(
+                            res.convergence
+                                .iter()
+                                .filter(|c| c.output == o && c.n_base == nb && c.index == "ST")
+                                .map(|c| (c.parameter.as_str(), c.estimate, c.ci_low, c.ci_high)),
+                        )
+                        .map(|(r, p)| (nb, r, p))
+                    })
+                    .collect();
+                let mut v = verdict(
+                    o,
+                    "ST",
+                    CONVERGENCE_RULE,
+                    VerdictStatus::NotAssessed,
+                    *n,
+                    "base rows",
+                    String::new(),
+                );
+                if constant {
+                    v.status = VerdictStatus::Converged;
+                    v.note = "constant output: every index is 0 by definition".into();
+                } else if let Some((last_n, ratio, at)) =
+                    trend.last().cloned().filter(|t| t.0 == *n)
+                {
+                    v.ratio = ratio;
+                    v.limiting_parameter = at;
+                    if ratio < CONVERGENCE_THRESHOLD {
+                        v.status = VerdictStatus::Converged;
+                        // Smallest nested size from which the rule held throughout.
+                        let since = trend
+                            .iter()
+                            .rev()
+                            .take_while(|t| t.1 < CONVERGENCE_THRESHOLD)
+                            .last()
+                            .map(|t| t.0)
+                            .unwrap_or(last_n);
+                        v.suggested_n = Some(since);
+                        v.note = format!("the rule holds from n = {since} on");
+                    } else {
+                        v.status = VerdictStatus::NotConverged;
+                        // Half-width ∝ n^-α over the larger half of the nested subsets.
+                        let tail: Vec<&(u64, f64, String)> = trend.iter().rev().take(4).collect();
+                        let alpha = if tail.len() >= 3 {
+                            let xs: Vec<f64> = tail.iter().map(|t| (t.0 as f64).ln()).collect();
+                            let ys: Vec<f64> = tail.iter().map(|t| t.1.ln()).collect();
+                            let (mx, my) = (
+                                crate::analysis::global::stats::mean(&xs),
+                                crate::analysis::global::stats::mean(&ys),
+                            );
+                            let sxy: f64 =
+                                xs.iter().zip(&ys).map(|(x, y)| (x - mx) * (y - my)).sum();
+                            let sxx: f64 = xs.iter().map(|x| (x - mx) * (x - mx)).sum();
+                            -sxy / sxx
+                        } else {
+                            f64::NAN
+                        };
+                        let (alpha, how) = if alpha.is_finite() && alpha >= 0.25 {
+                            (
+                                alpha.min(1.5),
+                                format!("half-width ∝ n^-{alpha:.2} over the nested subsets"),
+                            )
+                        } else {
+                            (0.5, "the nested subsets show no clear trend; assuming the Monte Carlo rate n^-1/2".to_string())
+                        };
+                        let target =
+                            *n as f64 * (ratio / (0.8 * CONVERGENCE_THRESHOLD)).powf(1.0 / alpha);
+                        let sug = round_up_pow2(target, reps);
+                        v.suggested_n = Some(sug);
+                        v.note = format!("{how}: about n = {sug} would meet the rule");
+                    }
+                } else {
+                    v.note = if reps < 2 && *base == SaltelliBase::Sobol {
+                        "no intervals: the design is a single scrambled Sobol' sequence; set replicates >= 2 under [design]".into()
+                    } else {
+                        "no Sobol' indices were computed for this output (see the warnings)".into()
+                    };
+                }
+                v
+            }
+            DesignSpec::Morris { trajectories, .. } if study.analyses.morris => {
+                let mut v = verdict(
+                    o,
+                    "mu_star",
+                    MORRIS_RULE,
+                    VerdictStatus::NotAssessed,
+                    u64::from(*trajectories),
+                    "trajectories",
+                    String::new(),
+                );
+                if let Some((ratio, at)) = interval_ratio(
+                    res.morris
+                        .iter()
+                        .filter(|t| t.output == o && t.index == "mu_star")
+                        .map(|t| {
+                            (
+                                t.parameter.as_str(),
+                                t.estimate,
+                                t.ci_low.unwrap_or(f64::NAN),
+                                t.ci_high.unwrap_or(f64::NAN),
+                            )
+                        }),
+                ) {
+                    v.ratio = ratio;
+                    v.limiting_parameter = at;
+                    let sug = (f64::from(*trajectories)
+                        * (ratio / (0.8 * CONVERGENCE_THRESHOLD)).powi(2))
+                    .ceil() as u64;
+                    if ratio < CONVERGENCE_THRESHOLD {
+                        v.status = VerdictStatus::Converged;
+                    } else {
+                        v.status = VerdictStatus::NotConverged;
+                        v.suggested_n = Some(sug.max(u64::from(*trajectories) + 1));
+                        v.note = format!(
+                            "half-width ∝ 1/√r: about {} trajectories would meet the rule",
+                            sug.max(u64::from(*trajectories) + 1)
+                        );
+                    }
+                } else {
+                    v.note = "Morris indices were not computed for this output (see the warnings)"
+                        .into();
+                }
+                v
+            }
+            DesignSpec::Grid { .. } | DesignSpec::Local => verdict(
+                o,
+                "",
+                "",
+                VerdictStatus::NotAssessed,
+                0,
+                "rows",
+                format!(
+                    "a {} study evaluates fixed points: it has no sampling error to converge",
+                    study.design.kind()
+                ),
+            ),
+            d => {
+                let rows = match d {
+                    DesignSpec::MonteCarlo { n }
+                    | DesignSpec::LatinHypercube { n }
+                    | DesignSpec::Sobol { n } => *n,
+                    DesignSpec::Saltelli { n, .. } => *n,
+                    _ => 0,
+                };
+                let dgsm = interval_ratio(
+                    res.dgsm
+                        .iter()
+                        .filter(|t| t.output == o && t.index == "nu")
+                        .map(|t| {
+                            (
+                                t.parameter.as_str(),
+                                t.estimate,
+                                t.ci_low.unwrap_or(f64::NAN),
+                                t.ci_high.unwrap_or(f64::NAN),
+                            )
+                        }),
+                );
+                let loo = res
+                    .pce
+                    .iter()
+                    .find(|t| t.output == o && t.index == "loo_error")
+                    .map(|t| t.estimate);
+                if let Some(l) = loo {
+                    let mut v = verdict(
+                        o,
+                        "loo_error",
+                        PCE_RULE,
+                        VerdictStatus::Converged,
+                        rows,
+                        "rows",
+                        String::new(),
+                    );
+                    v.ratio = l;
+                    if l.is_nan() || l >= 0.01 {
+                        v.status = VerdictStatus::NotConverged;
+                        v.note = "more rows or another degree would lower the leave-one-out error"
+                            .into();
+                    }
+                    v
+                } else if let Some((ratio, at)) = dgsm {
+                    let mut v = verdict(
+                        o,
+                        "nu",
+                        DGSM_RULE,
+                        VerdictStatus::Converged,
+                        rows,
+                        "rows",
+                        String::new(),
+                    );
+                    v.ratio = ratio;
+                    v.limiting_parameter = at;
+                    if ratio >= CONVERGENCE_THRESHOLD {
+                        let sug = (rows as f64 * (ratio / (0.8 * CONVERGENCE_THRESHOLD)).powi(2))
+                            .ceil() as u64;
+                        v.status = VerdictStatus::NotConverged;
+                        v.suggested_n = Some(sug);
+                        v.note = format!("half-width ∝ 1/√n: about n = {sug} would meet the rule");
+                    }
+                    v
+                } else {
+                    verdict(o, "", "", VerdictStatus::NotAssessed, rows, "rows", "no analysis with intervals was requested (regression coefficients carry none)".into())
+                }
+            }
+        };
+        out.push(v);
+    }
+    out
+}
+
+/// Rows whose output the model calls physically impossible ([`Model::implausible`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Implausible {
+    pub output: String,
+    /// Rows (of the evaluated ones) with an impossible value of this output.
+    pub rows: u64,
+    /// Rows evaluated.
+    pub of: u64,
+    /// The first such row.
+    pub first_row: u64,
+    pub reason: &'static str,
+}
+
+/// Count, per kept output, the evaluated rows whose value the model calls physically
+/// impossible. The rows stay in the results; this only says so.
+pub fn implausible(
+    study: &Study,
+    model: &dyn Model,
+    output_names: &[String],
+    ev: &Evaluated,
+) -> Vec<Implausible> {
+    let mut found: Vec<Option<Implausible>> = vec![None; study.outputs.len()];
+    let base = study.base_point();
+    let mut x = base.clone();
+    let of = ev.valid.iter().filter(|&&v| v).count() as u64;
+    for r in 0..ev.valid.len() {
+        if !ev.valid[r] {
+            continue;
+        }
+        x.copy_from_slice(&base);
+        for (inp, col) in study.inputs.iter().zip(&ev.inputs) {
+            x[inp.param] = col[r];
+        }
+        for d in &study.derived {
+            if let Ok(v) = d.eval(study.registry, &x) {
+                x[d.param] = v;
+            }
+        }
+        for (o, &k) in study.outputs.iter().enumerate() {
+            if let Some(reason) = model.implausible(&x, k, ev.outputs[o][r]) {
+                let e = found[o].get_or_insert(Implausible {
+                    output: output_names[o].clone(),
+                    rows: 0,
+                    of,
+                    first_row: r as u64,
+                    reason,
+                });
+                e.rows += 1;
+            }
+        }
+    }
+    found.into_iter().flatten().collect()
+}
 
 /// One ranking entry.
 #[derive(Debug, Clone, PartialEq)]
@@ -91,6 +512,10 @@ pub struct GlobalResults {
     pub rankings: Vec<Ranking>,
     pub agreement: Vec<Agreement>,
     pub warnings: Vec<String>,
+    /// How the Sobol' intervals were obtained (`Intervals::label`), empty without Sobol'.
+    pub sobol_intervals: String,
+    /// The convergence verdict of every output ([`verdicts`]).
+    pub verdicts: Vec<Verdict>,
 }
 
 fn opt(v: f64) -> Option<f64> {
@@ -114,6 +539,12 @@ fn tidy(
         ci_high: opt(e.ci_high),
         n_used: n as u64,
         method: method.into(),
+        ci_method: if e.se.is_nan() {
+            "none"
+        } else {
+            "bootstrap-percentile"
+        }
+        .into(),
     }
 }
 
@@ -127,6 +558,7 @@ fn plain(output: &str, parameter: &str, index: &str, v: f64, n: usize, method: &
         ci_high: None,
         n_used: n as u64,
         method: method.into(),
+        ci_method: "none".into(),
     }
 }
 
@@ -161,11 +593,7 @@ type Gradients = Vec<Vec<f64>>;
 /// derivatives of every kept output with respect to each varied input at `x`, indexed
 /// `[output][input]`: AD through the model, central differences through the derived
 /// expressions. `None` when the model has no AD derivative at `x`.
-fn derivatives(
-    study: &Study,
-    model: &dyn Model,
-    x: &[f64],
-) -> Option<(Gradients, Gradients)> {
+fn derivatives(study: &Study, model: &dyn Model, x: &[f64]) -> Option<(Gradients, Gradients)> {
     let m = model.outputs().len();
     let mut partial = vec![vec![0.0; m]; study.registry.len()];
     let mut needed: Vec<usize> = study.inputs.iter().map(|i| i.param).collect();
@@ -208,18 +636,6 @@ fn derivatives(
     Some((gp, g))
 }
 
-/// The study's base point: the base values with the derived parameters evaluated on them
-/// (the point the local derivatives of the rankings are taken at).
-fn base_point(study: &Study) -> Vec<f64> {
-    let mut x = study.base.values.clone();
-    for d in &study.derived {
-        if let Ok(v) = d.eval(study.registry, &x) {
-            x[d.param] = v;
-        }
-    }
-    x
-}
-
 fn germ(dist: &Distribution) -> Option<pce::Germ> {
     match *dist {
         Distribution::Uniform { low, high } => Some(pce::Germ::Uniform { low, high }),
@@ -253,13 +669,42 @@ pub fn analyze(
     let seed = study.seed;
 
     // Sobol' indices and convergence.
-    if let (Some(spec), DesignSpec::Saltelli { n, second_order }) =
-        (&study.analyses.sobol, &study.design)
+    if let (
+        Some(spec),
+        DesignSpec::Saltelli {
+            n,
+            second_order,
+            base,
+            replicates,
+        },
+    ) = (&study.analyses.sobol, &study.design)
     {
         let layout = sobol::SaltelliLayout {
             n: *n as usize,
             d,
             second_order: *second_order,
+        };
+        // The interval that fits the design: replicates of a scrambled Sobol' design,
+        // the bootstrap over independent (Monte Carlo) base rows.
+        let reps = match base {
+            SaltelliBase::Sobol => *replicates as usize,
+            SaltelliBase::MonteCarlo => 1,
+        };
+        let estimate = |layout: &sobol::SaltelliLayout, y: &[f64], valid: &[bool], boot: usize| {
+            if reps >= 2 {
+                sobol::sobol_replicated(layout, y, valid, reps, spec.confidence)
+            } else {
+                sobol::sobol(
+                    layout,
+                    y,
+                    valid,
+                    &sobol::SobolOptions {
+                        bootstrap: boot,
+                        confidence: spec.confidence,
+                        seed,
+                    },
+                )
+            }
         };
         let outputs = if n_rows == layout.n_rows() {
             &ev.outputs[..]
@@ -270,13 +715,13 @@ pub fn analyze(
             ));
             &[][..]
         };
+        if reps < 2 && *base == SaltelliBase::Sobol && !outputs.is_empty() {
+            res.warnings.push(
+                "Sobol' indices have no confidence intervals: the design is a single scrambled Sobol' sequence (replicates = 1), and a bootstrap over its rows would not measure its error; set replicates >= 2 under [design]".into(),
+            );
+        }
         for (o, y) in outs.iter().zip(outputs) {
-            let opts = sobol::SobolOptions {
-                bootstrap: spec.bootstrap,
-                confidence: spec.confidence,
-                seed,
-            };
-            match sobol::sobol(&layout, y, &ev.valid, &opts) {
+            match estimate(&layout, y, &ev.valid, spec.bootstrap) {
                 Ok(r) => {
                     if r.zero_variance {
                         res.warnings.push(format!("output {o} has zero variance over the design: its Sobol' indices are 0 by definition"));
@@ -284,54 +729,53 @@ pub fn analyze(
                     if r.n_dropped > 0 {
                         res.warnings.push(format!("output {o}: {} of {} base rows dropped from every index because one of their rows failed", r.n_dropped, r.n_dropped + r.n_used));
                     }
+                    let ci = r.intervals.label();
+                    res.sobol_intervals = ci.clone();
                     for (i, p) in names.iter().enumerate() {
-                        res.sobol
-                            .push(tidy(o, p, "S1", &r.s1[i], r.n_used, "saltelli-2010"));
-                        res.sobol.push(tidy(
-                            o,
-                            p,
-                            "S1_janon",
-                            &r.s1_janon[i],
-                            r.n_used,
-                            "janon-2014",
-                        ));
-                        res.sobol
-                            .push(tidy(o, p, "ST", &r.st[i], r.n_used, "jansen-1999"));
+                        for (index, e, method) in [
+                            ("S1", &r.s1[i], "saltelli-2010"),
+                            ("S1_janon", &r.s1_janon[i], "janon-2014"),
+                            ("ST", &r.st[i], "jansen-1999"),
+                        ] {
+                            res.sobol
+                                .push(tidy(o, p, index, e, r.n_used, method).with_ci(&ci));
+                        }
                     }
                     for s2 in &r.s2 {
-                        res.sobol.push(tidy(
-                            o,
-                            &format!("{}:{}", names[s2.j], names[s2.k]),
-                            "S2",
-                            &s2.estimate,
-                            r.n_used,
-                            "saltelli-2002",
-                        ));
+                        res.sobol.push(
+                            tidy(
+                                o,
+                                &format!("{}:{}", names[s2.j], names[s2.k]),
+                                "S2",
+                                &s2.estimate,
+                                r.n_used,
+                                "saltelli-2002",
+                            )
+                            .with_ci(&ci),
+                        );
                     }
                 }
                 Err(e) => res
                     .warnings
                     .push(format!("output {o}: Sobol' indices not computed: {e}")),
             }
-            // Nested subsets: N/2^k base rows (the first 2^m Sobol' points are a net).
-            let mut nb = 64usize.min(*n as usize);
-            while nb <= *n as usize {
+            // Nested subsets of reps·m base rows, m doubling from 8 (or from 64 with one
+            // sequence): the first m points of every replicate, each a net for m = 2^k.
+            if reps < 2 && *base == SaltelliBase::Sobol {
+                continue;
+            }
+            let total = *n as usize;
+            let mut nb = (reps * (64 / reps).max(8)).min(total);
+            loop {
                 let sub = sobol::SaltelliLayout {
                     n: nb,
                     d,
                     second_order: *second_order,
                 };
                 let rows = nb * sub.step();
-                let opts = sobol::SobolOptions {
-                    bootstrap: spec.bootstrap.max(50),
-                    confidence: spec.confidence,
-                    seed,
-                };
-                if let Ok(r) = sobol::sobol(&sub, &y[..rows], &ev.valid[..rows], &opts) {
-                    let max_st = r.st.iter().map(|e| e.value).fold(0.0f64, f64::max);
-                    let ok =
-                        r.st.iter()
-                            .all(|e| (e.ci_high - e.ci_low) / 2.0 < 0.1 * max_st);
+                if let Ok(r) = estimate(&sub, &y[..rows], &ev.valid[..rows], spec.bootstrap.max(50))
+                {
+                    let ok = st_rule(&r.st).0;
                     for (i, p) in names.iter().enumerate() {
                         for (idx, e) in [("S1", &r.s1[i]), ("ST", &r.st[i])] {
                             res.convergence.push(Convergence {
@@ -347,10 +791,10 @@ pub fn analyze(
                         }
                     }
                 }
-                if nb == *n as usize {
+                if nb >= total {
                     break;
                 }
-                nb = (nb * 2).min(*n as usize);
+                nb = (nb * 2).min(total);
             }
         }
     }
@@ -381,14 +825,17 @@ pub fn analyze(
                                 r.n_effects[i],
                                 "morris-1991",
                             ));
-                            res.morris.push(tidy(
-                                o,
-                                p,
-                                "mu_star",
-                                &r.mu_star_ci[i],
-                                r.n_effects[i],
-                                "campolongo-2007",
-                            ));
+                            res.morris.push(
+                                tidy(
+                                    o,
+                                    p,
+                                    "mu_star",
+                                    &r.mu_star_ci[i],
+                                    r.n_effects[i],
+                                    "campolongo-2007",
+                                )
+                                .with_ci("bootstrap-percentile(100)"),
+                            );
                             res.morris.push(plain(
                                 o,
                                 p,
@@ -499,6 +946,7 @@ pub fn analyze(
                         ci_high: opt(r.nu[i] + 1.96 * r.nu_se[i]),
                         n_used: r.n_used as u64,
                         method: "sobol-kucherenko-2009".into(),
+                        ci_method: "normal-se".into(),
                     });
                     if let Some(g) = germ(&study.inputs[i].dist) {
                         if let Ok(b) = dgsm::total_index_bound(r.nu[i], &g, var) {
@@ -606,7 +1054,7 @@ pub fn analyze(
     // the derived parameters evaluated on it, and use the *total* derivative through the
     // derived parameters (as the global indices and DGSM see the inputs); the partial
     // derivative at fixed derived parameters is shown next to it when the study has any.
-    let x0 = base_point(study);
+    let x0 = study.base_point();
     let ders = model.and_then(|m| derivatives(study, m, &x0).map(|d| (m, d)));
     let computed;
     let local = match (&ders, local, model) {
@@ -757,6 +1205,7 @@ pub fn analyze(
             }
         }
     }
+    res.verdicts = verdicts(study, &outs, &res);
     res
 }
 
@@ -833,5 +1282,66 @@ mod tests {
             .map(|r| r.value)
             .sum();
         assert!((shares - 1.0).abs() < 1e-12);
+    }
+
+    /// Convergence rows of output `p` with two ST estimates (0.5 and 0.1) whose largest
+    /// half-width is `ratio · 0.5` at each nested size.
+    fn nested(sizes_and_ratios: &[(u64, f64)]) -> Vec<Convergence> {
+        let mut rows = Vec::new();
+        for &(n, ratio) in sizes_and_ratios {
+            for (parameter, est, hw) in [("a", 0.5, ratio * 0.5), ("b", 0.1, ratio * 0.25)] {
+                rows.push(Convergence {
+                    output: "p".into(),
+                    parameter: parameter.into(),
+                    index: "ST".into(),
+                    n_base: n,
+                    estimate: est,
+                    ci_low: est - hw,
+                    ci_high: est + hw,
+                    converged: ratio < CONVERGENCE_THRESHOLD,
+                });
+            }
+        }
+        rows
+    }
+
+    #[test]
+    fn verdicts_apply_the_rule_and_extrapolate_the_trend() {
+        let mut study = small();
+        study.analyses.sobol = Some(crate::study::SobolSpec {
+            bootstrap: 0,
+            confidence: 0.95,
+        });
+        // small.toml: saltelli, n = 256 base rows, 8 replicates.
+        let mut res = GlobalResults {
+            convergence: nested(&[(64, 0.8), (128, 0.4), (256, 0.2)]),
+            ..GlobalResults::default()
+        };
+        let v = &verdicts(&study, &["p"], &res)[0];
+        assert_eq!(v.status, VerdictStatus::NotConverged);
+        assert_eq!((v.n, v.unit, v.measure.as_str()), (256, "base rows", "ST"));
+        assert!((v.ratio - 0.2).abs() < 1e-12 && v.limiting_parameter == "a");
+        // Half-width ∝ 1/n: 0.2 → 0.08 (the rule with a 20 % margin) needs 2.5 × 256 = 640
+        // base rows, rounded up to 8 replicates of a power of two: 1024.
+        assert_eq!(v.suggested_n, Some(1024), "{}", v.note);
+        assert!(v.note.contains("n^-1.00"), "{}", v.note);
+
+        res.convergence = nested(&[(64, 0.3), (128, 0.08), (256, 0.05)]);
+        let v = &verdicts(&study, &["p"], &res)[0];
+        assert_eq!(v.status, VerdictStatus::Converged);
+        assert_eq!(v.suggested_n, Some(128), "{}", v.note);
+
+        // No trend (the half-width does not shrink): the 1/√n rate is assumed, and said.
+        res.convergence = nested(&[(64, 0.3), (128, 0.3), (256, 0.3)]);
+        let v = &verdicts(&study, &["p"], &res)[0];
+        assert_eq!(v.status, VerdictStatus::NotConverged);
+        assert!(v.note.contains("no clear trend"), "{}", v.note);
+        assert_eq!(v.suggested_n, Some(4096)); // 256 · (0.3/0.08)² = 3600 → 8 · 512
+
+        // A grid or local study has nothing to converge, and says so.
+        study.design = DesignSpec::Local;
+        let v = &verdicts(&study, &["p"], &GlobalResults::default())[0];
+        assert_eq!(v.status, VerdictStatus::NotAssessed);
+        assert!(v.note.contains("no sampling error"), "{}", v.note);
     }
 }

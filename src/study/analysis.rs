@@ -1,7 +1,7 @@
 //! The `[analysis]` section: which analyses run after the design is evaluated (`Analyses`,
 //! `SobolSpec`, `PceSpec`) and which design each one needs.
 
-use super::design::DesignSpec;
+use super::design::{DesignSpec, SaltelliBase};
 use super::diag::{self, Source, Table};
 use super::vary::Input;
 use crate::analysis::local::LocalOptions;
@@ -29,6 +29,9 @@ pub const MAX_LOCAL_ITERATIONS: u64 = 100_000;
 pub const MAX_PCE_DEGREE: u64 = 30;
 pub const MAX_PCE_TERMS: usize = 10_000;
 
+/// Sobol' indices: the confidence level of their intervals, and the bootstrap resamples
+/// where the bootstrap is the honest interval (a Monte Carlo base; on a Sobol' base the
+/// intervals come from the design's replicates and `bootstrap` is 0).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SobolSpec {
     pub bootstrap: usize,
@@ -150,8 +153,15 @@ pub(super) fn parse(
             }
         }
         if let Some(v) = t.raw("sobol") {
+            let monte_carlo = matches!(
+                design,
+                DesignSpec::Saltelli {
+                    base: SaltelliBase::MonteCarlo,
+                    ..
+                }
+            );
             let mut spec = SobolSpec {
-                bootstrap: 100,
+                bootstrap: if monte_carlo { 100 } else { 0 },
                 confidence: 0.95,
             };
             match v.get_ref() {
@@ -163,15 +173,24 @@ pub(super) fn parse(
                 toml::de::DeValue::Table(st) => {
                     let mut st = Table::new("analysis.sobol", v.span(), st);
                     if let Some((b, span)) = st.unsigned(src, "bootstrap") {
-                        if b > MAX_BOOTSTRAP {
+                        if monte_carlo || !matches!(design, DesignSpec::Saltelli { .. }) {
+                            if b > MAX_BOOTSTRAP {
+                                src.error(
+                                    span,
+                                    "analysis.sobol.bootstrap",
+                                    format!("bootstrap must be at most {MAX_BOOTSTRAP}, got {b}"),
+                                    "100 to 1000 resamples give stable 95% intervals, e.g. bootstrap = 200",
+                                );
+                            } else {
+                                spec.bootstrap = b as usize;
+                            }
+                        } else {
                             src.error(
                                 span,
                                 "analysis.sobol.bootstrap",
-                                format!("bootstrap must be at most {MAX_BOOTSTRAP}, got {b}"),
-                                "100 to 1000 resamples give stable 95% intervals, e.g. bootstrap = 200",
+                                "the bootstrap resamples base rows as if they were independent, but a scrambled Sobol' design's rows are not: its intervals would measure Monte Carlo variance, far above the quasi-random error",
+                                "remove `bootstrap`: the intervals come from the design's independent replicates ([design] replicates, default 8); or set base = \"monte-carlo\" under [design] for bootstrap intervals",
                             );
-                        } else {
-                            spec.bootstrap = b as usize;
                         }
                     }
                     if let Some((c, span)) = st.number(src, "confidence") {
@@ -191,7 +210,7 @@ pub(super) fn parse(
                     v.span(),
                     "analysis.sobol",
                     format!("expected true or a table, found {}", diag::kind(other)),
-                    "write sobol = { bootstrap = 100 }",
+                    "write sobol = true, or sobol = { confidence = 0.95 }",
                 ),
             }
             if spec.bootstrap != usize::MAX {

@@ -3,6 +3,7 @@
 
 use super::choice;
 use super::diag::{Source, Table};
+use crate::sampling::cross;
 use crate::sampling::designs::{self, Design};
 use crate::sampling::grid;
 use std::ops::Range;
@@ -20,8 +21,15 @@ pub enum DesignSpec {
         n: u64,
     },
     Saltelli {
+        /// Base rows in total (over all replicates).
         n: u64,
         second_order: bool,
+        /// Where the base points come from.
+        base: SaltelliBase,
+        /// Independent scramblings of the Sobol' sequence, interleaved
+        /// (`sampling::cross::ReplicatedSaltelli`); 1 = a single sequence. Always 1 on a
+        /// Monte Carlo base.
+        replicates: u32,
     },
     /// Full-factorial grid, `points[i]` levels for varied input i (first input slowest).
     Grid {
@@ -49,6 +57,18 @@ pub const HARD_MAX_ROWS: u64 = 1 << 40;
 pub const MAX_TRAJECTORIES: u64 = 1_000_000;
 pub const MAX_LEVELS: u64 = 1_000;
 
+/// The base sequence of a Saltelli design, which decides the honest confidence interval.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SaltelliBase {
+    /// Owen-scrambled Sobol' points: intervals from independent replicates (RQMC).
+    Sobol,
+    /// Independent Monte Carlo points: bootstrap intervals over base rows.
+    MonteCarlo,
+}
+
+/// Default number of RQMC replicates of a Sobol'-based Saltelli design.
+pub const DEFAULT_REPLICATES: u32 = 8;
+
 impl DesignSpec {
     /// Rows of this design over `d` varied inputs (`None`: beyond u64).
     pub fn rows(&self, d: usize) -> Option<u64> {
@@ -58,7 +78,7 @@ impl DesignSpec {
             | DesignSpec::LatinHypercube { n }
             | DesignSpec::Sobol { n }
             | DesignSpec::List { n } => Some(*n),
-            DesignSpec::Saltelli { n, second_order } => {
+            DesignSpec::Saltelli { n, second_order, .. } => {
                 let per = if *second_order {
                     d.checked_mul(2)?.checked_add(2)?
                 } else {
@@ -98,9 +118,27 @@ impl DesignSpec {
                 Box::new(designs::LatinHypercube::new(*n, d, seed).map_err(e)?)
             }
             DesignSpec::Sobol { n } => Box::new(designs::SobolPoints::new(*n, d, seed).map_err(e)?),
-            DesignSpec::Saltelli { n, second_order } => {
-                Box::new(designs::SaltelliDesign::new(*n, d, *second_order, seed).map_err(e)?)
-            }
+            DesignSpec::Saltelli {
+                n,
+                second_order,
+                base: SaltelliBase::Sobol,
+                replicates,
+            } if *replicates > 1 => Box::new(
+                cross::ReplicatedSaltelli::new(*n, d, *second_order, seed, *replicates)
+                    .map_err(e)?,
+            ),
+            DesignSpec::Saltelli {
+                n,
+                second_order,
+                base: SaltelliBase::Sobol,
+                ..
+            } => Box::new(designs::SaltelliDesign::new(*n, d, *second_order, seed).map_err(e)?),
+            DesignSpec::Saltelli {
+                n,
+                second_order,
+                base: SaltelliBase::MonteCarlo,
+                ..
+            } => Box::new(cross::MonteCarloSaltelli::new(*n, d, *second_order, seed).map_err(e)?),
             DesignSpec::Grid { points } => {
                 if points.len() != d {
                     return Err(format!(
@@ -215,9 +253,37 @@ pub(super) fn parse(
                     "latin-hypercube" => DesignSpec::LatinHypercube { n: need_n(src, &n, &span) },
                     "sobol" => DesignSpec::Sobol { n: need_n(src, &n, &span) },
                     "saltelli" => {
-                        known.push("second_order");
+                        known.extend(["second_order", "base", "replicates"]);
                         let so = t.boolean(src, "second_order").map(|v| v.0).unwrap_or(false);
-                        DesignSpec::Saltelli { n: need_n(src, &n, &span), second_order: so }
+                        let base = match choice(src, &mut t, "base", &["sobol", "monte-carlo"]) {
+                            Some((b, _)) if b == "monte-carlo" => SaltelliBase::MonteCarlo,
+                            _ => SaltelliBase::Sobol,
+                        };
+                        let nv = need_n(src, &n, &span);
+                        let replicates = match (t.unsigned(src, "replicates"), base) {
+                            (Some((r, rspan)), SaltelliBase::MonteCarlo) => {
+                                if r != 1 {
+                                    src.error(rspan, "design.replicates", "replicates apply to the Sobol' base: Monte Carlo base rows are already independent (their intervals come from the bootstrap)", "remove `replicates`, or use base = \"sobol\"");
+                                }
+                                1
+                            }
+                            (Some((r, rspan)), SaltelliBase::Sobol) => {
+                                if r == 0 || r > 1024 {
+                                    src.error(rspan, "design.replicates", format!("replicates must be between 1 and 1024, got {r}"), format!("use e.g. replicates = {DEFAULT_REPLICATES} (independent scramblings; 1 = a single sequence without intervals)"));
+                                } else if nv > 0 && nv % r != 0 {
+                                    src.error(rspan, "design.replicates", format!("n = {nv} base rows cannot be split into {r} equal replicates"), format!("make n a multiple of {r}, e.g. n = {}", (nv / r + 1) * r));
+                                }
+                                r.clamp(1, 1024) as u32
+                            }
+                            (None, SaltelliBase::Sobol) => {
+                                if nv > 0 && nv % u64::from(DEFAULT_REPLICATES) != 0 {
+                                    src.error(kspan.clone(), "design.n", format!("n = {nv} base rows cannot be split into the default {DEFAULT_REPLICATES} replicates (independent scramblings of the Sobol' sequence, which give the confidence intervals)"), format!("make n a multiple of {DEFAULT_REPLICATES} (a power of two keeps each replicate a net), or set `replicates`"));
+                                }
+                                DEFAULT_REPLICATES
+                            }
+                            (None, SaltelliBase::MonteCarlo) => 1,
+                        };
+                        DesignSpec::Saltelli { n: nv, second_order: so, base, replicates }
                     }
                     "grid" => {
                         known.push("points");

@@ -22,7 +22,7 @@ mod vary;
 
 pub use analysis::{Analyses, PceSpec, SobolSpec};
 pub use calibration::{CalibrationSpec, Selection};
-pub use design::DesignSpec;
+pub use design::{DEFAULT_REPLICATES, DesignSpec, SaltelliBase};
 pub use model::{MODEL_NAMES, ModelSpec};
 pub use run::{MAX_CHUNK, RunSpec};
 pub use vary::Input;
@@ -88,6 +88,18 @@ impl Study {
             x[d.param] = d.eval(self.registry, x)?;
         }
         Ok(())
+    }
+
+    /// The study's base point: the base values with the derived parameters evaluated on
+    /// them (loading checked that they evaluate there). The local analysis runs here.
+    pub fn base_point(&self) -> Vec<f64> {
+        let mut x = self.base.values.clone();
+        for d in &self.derived {
+            if let Ok(v) = d.eval(self.registry, &x) {
+                x[d.param] = v;
+            }
+        }
+        x
     }
 }
 
@@ -322,7 +334,7 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
         &constants,
     );
     let model_outputs = model.build().outputs();
-    let outputs = outputs::parse(&mut src, &mut top, model_outputs);
+    let outputs = outputs::parse(&mut src, &mut top, model_outputs, registry);
     let lists: Vec<Option<usize>> = inputs
         .iter()
         .map(|i| i.levels.as_ref().map(Vec::len))

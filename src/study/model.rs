@@ -147,12 +147,49 @@ pub(super) fn paper_options(
     start: PaperOptions,
 ) -> PaperOptions {
     let mut o = start;
-    if let Some((p, _)) = choice(src, t, "preset", &["literal", "best-supported"]) {
-        o = if p == "literal" {
-            PaperOptions::literal()
-        } else {
-            PaperOptions::best_supported()
+    // A rover's `[model.wheel]`: the calibrated preset describes the paper's single wheel.
+    let rover = t.key_path("preset").starts_with("model.wheel.");
+    if let Some((p, span)) = choice(
+        src,
+        t,
+        "preset",
+        &["literal", "best-supported", "paper-calibrated"],
+    ) {
+        o = match p.as_str() {
+            "literal" => PaperOptions::literal(),
+            "best-supported" => PaperOptions::best_supported(),
+            _ if rover => {
+                src.error(
+                    span,
+                    &t.key_path("preset"),
+                    "preset = \"paper-calibrated\" is the single wheel of the paper's tables: its three force weights were fitted at one wheel and absorb the paper's unstated wheel count, so they do not describe one wheel of a rover",
+                    "use preset = \"best-supported\" (the default for a rover)",
+                );
+                PaperOptions::best_supported()
+            }
+            _ => crate::analysis::reproduction::paper_calibrated(),
         };
+        if p == "paper-calibrated" && !rover {
+            // The weights were fitted for exactly these choices at one wheel.
+            for k in [
+                "projection",
+                "shear_displacement",
+                "grouser_cohesion",
+                "grouser_count",
+                "wheels",
+                "weights",
+                "grouser_angle",
+            ] {
+                if let Some(v) = t.table.get(k) {
+                    src.error(
+                        v.span(),
+                        &t.key_path(k),
+                        format!("`{k}` cannot be changed under preset = \"paper-calibrated\": its three force weights were fitted to the paper's tables for the best-supported choices at one wheel (they absorb the unstated wheel count), and would not fit another model"),
+                        "remove it, or use preset = \"best-supported\" and set the options (and weights) yourself",
+                    );
+                }
+            }
+        }
     }
     if let Some((v, _)) = choice(src, t, "projection", &["none", "sin-theta-max"]) {
         o.projection = if v == "none" {

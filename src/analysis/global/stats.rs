@@ -263,11 +263,11 @@ mod tests {
 
     #[test]
     fn student_t_quantiles_match_tables() {
-        // scipy.stats.t.ppf(0.975, [1, 7, 15, 1e6])
+        // scipy.stats.t.ppf(0.975, [1, 7, 15, 100])
         assert!((student_t_quantile(0.975, 1.0) - 12.706_204_736_174_7).abs() < 1e-8);
         assert!((student_t_quantile(0.975, 7.0) - 2.364_624_251_592_785).abs() < 1e-9);
         assert!((student_t_quantile(0.975, 15.0) - 2.131_449_545_559_323).abs() < 1e-9);
-        assert!((student_t_quantile(0.975, 1e6) - 1.959_966_35).abs() < 1e-6);
+        assert!((student_t_quantile(0.975, 100.0) - 1.983_971_518_523_552).abs() < 1e-9);
         let e = Estimate::from_independent_replicates(1.0, &[0.9, 1.1, 1.0, 1.0], 0.95);
         // sd = sqrt(0.02/3), se = sd/2, t(3) = 3.182446305284263
         let se = (0.02f64 / 3.0).sqrt() / 2.0;
