@@ -51,7 +51,7 @@ REQUIRED_METADATA = ("grouser.study_hash", "grouser.seed", "grouser.version", "g
 STATUSES = {"ok", "invalid_domain", "non_finite", "derived_error"}
 LOCAL_STRINGS = {
     "parameter", "symbol", "unit", "output", "output_unit", "fd_stencil", "eq17_stencil",
-    "smoothness", "note",
+    "eq17_loop", "smoothness", "note",
 }
 
 

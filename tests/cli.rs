@@ -1281,3 +1281,47 @@ fn reference_study_spreads_match_the_data_and_are_centred() {
         grouser::model::paper::REFERENCE.to_vec()
     );
 }
+
+/// The paper's printed Eq. 17 loop can be selected next to the guarded one, and
+/// local.parquet and the terminal table say which ran.
+#[test]
+fn eq17_loop_is_selectable_and_recorded() {
+    use polars::prelude::*;
+    let tmp = TempDir::new("eq17");
+    for (lp, label) in [
+        ("", "guarded"),
+        ("printed", "printed"),
+        ("printed-secant", "printed-secant"),
+    ] {
+        let f = tmp.join(&format!("eq17-{label}.toml"));
+        let opt = if lp.is_empty() {
+            String::new()
+        } else {
+            format!(", eq17 = \"{lp}\"")
+        };
+        fs::write(
+            &f,
+            format!(
+                "[study]\nname = \"e\"\nseed = 1\noutput = \"{label}\"\n[model]\nname = \"paper-2023\"\npreset = \"literal\"\n[base]\nsets = [\"{r}/data/rovers/khm.toml\", \"{r}/data/soils/paper-table2.toml\"]\n[outputs]\nkeep = [\"p\"]\n[design]\nkind = \"local\"\n[analysis]\nlocal = {{ eq17_outputs = [\"p\"]{opt} }}\n",
+                r = root().display()
+            ),
+        )
+        .unwrap();
+        let o = grouser(tmp.path(), &["local", s(&f)]);
+        expect_code(&o, 0, "grouser local");
+        assert!(
+            stdout(&o).contains(&format!("Eq. 17: the {label} loop")),
+            "{}",
+            stdout(&o)
+        );
+        let df = ParquetReader::new(fs::File::open(tmp.join(label).join("local.parquet")).unwrap())
+            .finish()
+            .unwrap();
+        let col = df.column("eq17_loop").unwrap().str().unwrap();
+        let out = df.column("output").unwrap().str().unwrap();
+        for (v, o) in col.iter().zip(out.iter()) {
+            let want = (o == Some("p")).then_some(label);
+            assert_eq!(v, want, "{label}: output {o:?}");
+        }
+    }
+}

@@ -551,6 +551,7 @@ fn setup(wheel: &str) -> Setup {
                 low,
                 high,
                 start: base[param].clamp(low, high),
+                prior: None,
             }
         })
         .collect();
@@ -579,10 +580,12 @@ fn driving(t: &Trial) -> bool {
 const DP_ONLY: TrialMapping = TrialMapping {
     sigma_dp: Some(0.33),
     sigma_z: None,
+    z_free_offset: false,
 };
 const BOTH: TrialMapping = TrialMapping {
     sigma_dp: Some(0.33),
     sigma_z: Some(0.001),
+    z_free_offset: false,
 };
 
 fn run(s: &Setup, obs: &[Observation]) -> Calibration {
@@ -711,6 +714,7 @@ fn report() {
         &TrialMapping {
             sigma_dp: None,
             sigma_z: Some(0.001),
+            z_free_offset: false,
         },
     );
     for (i, r) in c.residuals.iter().enumerate() {

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # start-local.sh: bring up a real single-node Slurm cluster (munged + slurmctld + slurmd) on
-# this machine, for grouser's sharded-study tests. Follows
-# shared/reference/slurm/RECIPE.md (Debian 12, root, no systemd, no cgroups).
+# this machine, for grouser's sharded-study tests (Debian 12, root, no systemd, no
+# cgroups: munge and the Slurm daemons are started directly, as the steps below say).
 #
 # What it does, in order:
 #   1. installs slurmctld slurmd slurm-client munge with apt if any is missing

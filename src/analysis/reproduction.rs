@@ -3,7 +3,7 @@
 //! Two readings of the paper's model are compared with the 22 printed values:
 //!
 //! - **literal**: Eqs. 1–15 as printed (`PaperOptions::literal()`, all force weights 1);
-//! - **best supported**: the interpretation `../shared/reference/paper/NOTES.md` derives from
+//! - **best supported**: the interpretation `docs/paper-notes.md` derives from
 //!   the paper's own tables (`PaperOptions::best_supported()`: normal and grouser forces
 //!   projected onto x by sin θ_max, slip factor s in Eq. 11, no grouser cohesion term), with
 //!   three force weights (normal, shear, grouser) **calibrated** on a few table entries.
@@ -16,7 +16,7 @@
 //! entries not used for calibration are *predictions* and are what the reproduction is
 //! judged on.
 //!
-//! The weights multiply the model's own propagation factor T²/(2m) (Eq. 1 from rest); NOTES.md
+//! The weights multiply the model's own propagation factor T²/(2m) (Eq. 1 from rest); docs/paper-notes.md
 //! quotes them in units of T²/m, so its values (about 1.07, 0.15, 1.41) are half of ours.
 //!
 //! ### The default calibration set
@@ -24,7 +24,7 @@
 //! reach p only through the grouser force, k_x only through the shear, w_r only through the
 //! normal and shear forces, φ through shear and grouser, m and ρ through all three. It was
 //! chosen by searching every 7-entry subset of the 19 nonzero entries (`CalibrationSearch`,
-//! recomputed by every `reproduce` call): leaving out the entries NOTES.md lists as
+//! recomputed by every `reproduce` call): leaving out the entries docs/paper-notes.md lists as
 //! resisting (θ_en, θ_ex, c) and never taking both entries of an identity-linked pair
 //! (a1/a2, n0/n1, K_p/K_c, whose relative rows are identical), no admissible set lands more
 //! than 9 of its 12 predicted entries within 5 %, and the default set is among the large
@@ -34,7 +34,7 @@
 //! any kind does better; a test checks this).
 //!
 //! ## Measured at the default set
-//! Weights 2.14, 0.294, 2.82 (NOTES.md's 1.07, 0.15, 1.41 in units of T²/m); 9 of the 12
+//! Weights 2.14, 0.294, 2.82 (docs/paper-notes.md's 1.07, 0.15, 1.41 in units of T²/m); 9 of the 12
 //! predicted nonzero entries within 5 %, θ_en (0.817×) and c (1.13×) within 2×, θ_ex with
 //! the wrong sign (−1.30×); signs agree for 21 of 22 entries (literal: 18); Spearman ρ of
 //! the signed values 0.880 (literal: 0.614), of |values| 0.995 (literal: 0.938). The literal
@@ -49,7 +49,7 @@
 
 use crate::analysis::global::rank::spearman;
 use crate::analysis::global::stats::least_squares;
-use crate::analysis::local::{Eq17, LocalOptions, LocalResult, local_analysis};
+use crate::analysis::local::{Eq17, Eq17Loop, LocalOptions, LocalResult, local_analysis};
 use crate::model::paper::{PaperModel, PaperOptions, REFERENCE, Weights, out};
 use crate::model::{Invalid, Model, Smoothness};
 use crate::params::paper::{REGISTRY, SPECS, idx};
@@ -112,11 +112,11 @@ pub const PRINTED_ORDER: [usize; 22] = [
 /// The default calibration set (see the module docs for why).
 pub const DEFAULT_CALIBRATION: [&str; 7] = ["m", "h_g", "q", "k_x", "phi", "w_r", "rho"];
 
-/// Entries NOTES.md lists as resisting the best-supported interpretation: θ_ex keeps the
+/// Entries docs/paper-notes.md lists as resisting the best-supported interpretation: θ_ex keeps the
 /// wrong sign, θ_en and c land only within 2×.
 pub const NOTES_RESISTING: [&str; 3] = ["theta_en", "theta_ex", "c"];
 
-/// Entries NOTES.md says keep the wrong sign under the best-supported interpretation.
+/// Entries docs/paper-notes.md says keep the wrong sign under the best-supported interpretation.
 pub const NOTES_WRONG_SIGN: [&str; 1] = ["theta_ex"];
 
 /// Pairs whose derivatives are tied by an exact identity (dp/da2 = s·dp/da1,
@@ -201,6 +201,8 @@ pub struct ReadingSummary {
     pub eq17_max_rel_err: f64,
     /// Largest relative error of plain central differences against AD.
     pub fd_max_rel_err: f64,
+    /// Largest relative error of the Eq. 17 loop as printed (`Eq17Loop::Printed`).
+    pub eq17_printed_max_rel_err: f64,
     /// p at the reference point, m.
     pub p: f64,
     /// The slip at which p(s) peaks on s ∈ [0, 0.95] (Fig. 7 shows a peak near 0.175).
@@ -514,11 +516,23 @@ fn fig7_peak(model: &PaperModel) -> Result<f64, Invalid> {
     Ok(best_s)
 }
 
+/// Largest relative error of the Eq. 17 means of `r` against AD (entries with AD ≠ 0).
+fn eq17_worst(r: &LocalResult) -> f64 {
+    (0..22)
+        .filter_map(|k| {
+            let row = r.row(k, out::P);
+            let (ad, e) = (row.ad?, row.eq17.as_ref()?);
+            (ad != 0.0).then(|| ((e.mean - ad) / ad).abs())
+        })
+        .fold(0.0, f64::max)
+}
+
 fn summarise(
     entries: &[Entry],
     pick: impl Fn(&Entry) -> &Estimate,
     p: f64,
     fig7_peak_s: f64,
+    printed: &LocalResult,
 ) -> ReadingSummary {
     let paper: Vec<f64> = entries.iter().map(|e| e.paper).collect();
     let model: Vec<f64> = entries.iter().map(|e| pick(e).ad).collect();
@@ -543,6 +557,7 @@ fn summarise(
             .count(),
         eq17_max_rel_err: max(&mut entries.iter().filter_map(|e| pick(e).eq17_rel_err)),
         fd_max_rel_err: max(&mut entries.iter().filter_map(|e| pick(e).fd_rel_err)),
+        eq17_printed_max_rel_err: eq17_worst(printed),
         p,
         fig7_peak_s,
     }
@@ -604,6 +619,12 @@ pub fn try_reproduce(calibrate_on: &[&str]) -> Result<Reproduction, Reproduction
     let sigma = [None; 22];
     let lit = local_analysis(&lit_model, &REFERENCE, &sigma, &lopts)?;
     let best = local_analysis(&best_model, &REFERENCE, &sigma, &lopts)?;
+    let printed = LocalOptions {
+        eq17_loop: Eq17Loop::Printed,
+        ..LocalOptions::default()
+    };
+    let lit_printed = local_analysis(&lit_model, &REFERENCE, &sigma, &printed)?;
+    let best_printed = local_analysis(&best_model, &REFERENCE, &sigma, &printed)?;
 
     let entries: Vec<Entry> = (0..22)
         .map(|k| {
@@ -632,12 +653,14 @@ pub fn try_reproduce(calibrate_on: &[&str]) -> Result<Reproduction, Reproduction
         |e| &e.literal,
         lit.values[out::P],
         fig7_peak(&lit_model)?,
+        &lit_printed,
     );
     let best_summary = summarise(
         &entries,
         |e| &e.best,
         best.values[out::P],
         fig7_peak(&best_model)?,
+        &best_printed,
     );
     Ok(Reproduction {
         entries,
@@ -802,7 +825,7 @@ pub fn render_markdown(r: &Reproduction) -> String {
         "Generated by `grouser::analysis::reproduction` (`reproduce` + `render_markdown`): every \
          number below is computed, none is typed in except the paper's own values. The output \
          is p, the forward position after T = 1 s from rest, at the paper's reference point \
-         (Tables I–II; cohesion c as the bare number 0.2, which NOTES.md shows the K_c/K_p ratio \
+         (Tables I–II; cohesion c as the bare number 0.2, which docs/paper-notes.md shows the K_c/K_p ratio \
          requires; wheel width 0.00762 m as printed). Derivatives are exact (forward-mode AD) \
          unless a column says otherwise.\n"
     );
@@ -823,13 +846,16 @@ pub fn render_markdown(r: &Reproduction) -> String {
     );
     let _ = writeln!(
         s,
-        "**Best supported** (`PaperOptions::best_supported()`, the interpretation NOTES.md \
+        "**Best supported** (`PaperOptions::best_supported()`, the interpretation docs/paper-notes.md \
          derives from the paper's own ratios): normal and grouser forces projected onto x by \
          sin θ_max (needed for the large ∂p/∂a1); slip factor s instead of (1 − s) in Eq. 11 \
          (gives the paper's sign of ∂p/∂s and Fig. 6's caption); no cohesion term in Eq. 14 \
          (with it ∂p/∂c is about 5.7× too large); bulldozing height h_b = h_g, β_g = 0; \
          longitudinal shear opposing motion; χ = ceil(...); one wheel. Three force weights are \
-         calibrated (below), because the wheel count and the time factor are not recoverable.\n\n\
+         calibrated (below), because the wheel count and the time factor are not recoverable. \
+         With these weights this is the study preset `paper-calibrated` \
+         (`analysis::reproduction::paper_calibrated`), the reading `studies/reference.toml` \
+         runs; `best-supported` is the same equations with weights 1.\n\n\
          `{}`\n",
         r.best_description
     );
@@ -843,7 +869,7 @@ pub fn render_markdown(r: &Reproduction) -> String {
     );
     let _ = writeln!(
         s,
-        "| weight | value (units of T²/(2m)) | same in units of T²/m (NOTES.md's) |"
+        "| weight | value (units of T²/(2m)) | same in units of T²/m (docs/paper-notes.md's) |"
     );
     let _ = writeln!(s, "|---|---|---|");
     for (name, v) in [
@@ -883,7 +909,7 @@ pub fn render_markdown(r: &Reproduction) -> String {
         "\n**Why this set.** The default set separates the terms: h_g and q reach p only \
          through the grouser force, k_x only through the shear, w_r only through normal and \
          shear, φ through shear and grouser, m and ρ through all three. Every {}-entry subset \
-         of the 19 nonzero entries was fitted ({} subsets). Excluding the entries NOTES.md \
+         of the 19 nonzero entries was fitted ({} subsets). Excluding the entries docs/paper-notes.md \
          lists as resisting (θ_en, θ_ex, c) and never taking both entries of an \
          identity-linked pair (a1/a2, n0/n1, K_p/K_c) leaves {} admissible subsets, {} of them \
          with a full-rank fit and positive weights. The best any of them does is {} of {} \
@@ -1039,11 +1065,18 @@ pub fn render_markdown(r: &Reproduction) -> String {
          `analysis::local` for how it is read and guarded) and a single central difference \
          with step ε^(1/3)·|x| (one-sided at a domain boundary, e.g. q = 0). Relative errors; \
          \"abs\" where the exact derivative is 0. Largest relative error of Eq. 17: {} \
-         (literal), {} (best); of central differences: {} (literal), {} (best).\n",
+         (literal), {} (best); of central differences: {} (literal), {} (best). The Eq. 17 \
+         columns are the guarded loop (the default); the loop exactly as printed \
+         (`analysis.local.eq17 = \"printed\"`) errs by at most {} (literal) and {} (best) \
+         here. It goes wrong where p comes from cancellation: on the uncalibrated \
+         best-supported reading its step collapses to about 1e-15·|x| and errors exceed 10 % \
+         (test `eq17_guard_protects_against_step_collapse_under_cancellation`).\n",
         sci(lit.eq17_max_rel_err),
         sci(best.eq17_max_rel_err),
         sci(lit.fd_max_rel_err),
-        sci(best.fd_max_rel_err)
+        sci(best.fd_max_rel_err),
+        sci(lit.eq17_printed_max_rel_err),
+        sci(best.eq17_printed_max_rel_err)
     );
     let _ = writeln!(
         s,
@@ -1112,7 +1145,7 @@ pub fn render_markdown(r: &Reproduction) -> String {
     let ws_needed = (tex.paper - w.normal * dn - w.grouser * dg) / ds;
     let _ = writeln!(
         s,
-        "- **Wrong sign under the best-supported reading** (measured): {}. NOTES.md lists \
+        "- **Wrong sign under the best-supported reading** (measured): {}. docs/paper-notes.md lists \
          θ_ex as the entry that keeps the wrong sign. At the calibrated weights the normal \
          term's contribution to ∂p/∂θ_ex (w_n·D_n = {}) outweighs the shear term's \
          (w_s·D_s = {}; the grouser term contributes {}). The paper's {} would need \
@@ -1129,7 +1162,7 @@ pub fn render_markdown(r: &Reproduction) -> String {
     );
     let _ = writeln!(
         s,
-        "- **Right sign, outside 5 %** (predicted entries, measured): {}. NOTES.md: θ_en and c \
+        "- **Right sign, outside 5 %** (predicted entries, measured): {}. docs/paper-notes.md: θ_en and c \
          land only within 2×.",
         list(&missed)
     );
@@ -1306,11 +1339,14 @@ mod tests {
             assert!(sd.is_finite() && *sd >= 0.0);
             assert_eq!(*v == 0.0, ["n_g", "beta", "k_y"].contains(key), "{key}");
         }
-        // The paper's values satisfy the identities of NOTES.md to 3 significant digits.
+        // The paper's values satisfy the identities of docs/paper-notes.md to 3 significant digits.
         let v = |k: usize| PAPER_TABLE[k].1;
         let s = REFERENCE[idx::S];
         assert!((v(idx::A2) / (s * v(idx::A1)) - 1.0).abs() < 5e-3);
         assert!((v(idx::N1) / (s * v(idx::N0)) - 1.0).abs() < 5e-3);
+        let c_over =
+            REFERENCE[idx::C] / (REFERENCE[idx::RHO] * REFERENCE[idx::G] * REFERENCE[idx::W_W]);
+        assert!((v(idx::K_C) / v(idx::K_P) / c_over - 1.0).abs() < 5e-3);
         let mut order = PRINTED_ORDER.to_vec();
         order.sort_unstable();
         assert_eq!(order, (0..22).collect::<Vec<_>>());
@@ -1326,7 +1362,7 @@ mod tests {
         let mut o = vec![0.0; m.outputs().len()];
         m.evaluate(&REFERENCE, &mut o).unwrap();
         assert_eq!(o[out::P], r.best.p);
-        // NOTES.md: dp/dm = -3.82e-4 implies p(T = 1 s) ≈ 8.7e-4 m.
+        // docs/paper-notes.md: dp/dm = -3.82e-4 implies p(T = 1 s) ≈ 8.7e-4 m.
         assert!((o[out::P] - 8.7e-4).abs() < 0.05e-4, "{}", o[out::P]);
     }
 
@@ -1343,13 +1379,13 @@ mod tests {
                 e.key, e.best.ad, e.paper
             );
         }
-        // Measured: 0.880 (NOTES.md: about 0.88); of |values|: 0.995.
+        // Measured: 0.880 (docs/paper-notes.md: about 0.88); of |values|: 0.995.
         assert!(r.best.spearman >= 0.85, "Spearman {}", r.best.spearman);
     }
 
     #[test]
     fn literal_spearman_is_moderate() {
-        // Measured: 0.614 (NOTES.md: about 0.6); of |values|: 0.938.
+        // Measured: 0.614 (docs/paper-notes.md: about 0.6); of |values|: 0.938.
         let r = default_run();
         assert!(
             (0.3..=0.8).contains(&r.literal.spearman),

@@ -4,7 +4,7 @@
 //!
 //! The default options are the literal reading of the printed equations. Every choice the
 //! paper leaves open is a named option (see `PaperOptions` and `docs/model-paper.md`):
-//! the alternatives are those `../shared/reference/paper/NOTES.md` derives from the
+//! the alternatives are those `docs/paper-notes.md` derives from the
 //! paper's own tables.
 //!
 //! One generic implementation serves both plain `f64` evaluation (the fast path) and
@@ -42,7 +42,7 @@ use crate::params::paper::{REGISTRY, idx};
 use num_dual::{Dual64, DualNum};
 use std::f64::consts::{FRAC_PI_4, PI};
 
-/// How the normal and grouser forces enter the x direction (NOTES.md: "Direction of forces").
+/// How the normal and grouser forces enter the x direction (docs/paper-notes.md: "Direction of forces").
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Projection {
     /// As printed: F_n and F_g are added to x without projection.
@@ -58,7 +58,7 @@ pub enum ShearDisplacement {
     /// j = w_r(θ_en − θ − (sin θ_en − sin θ)/(1 + s)) for s < 0.
     Printed,
     /// The slip factor s instead of (1 − s): j = w_r(θ_en − θ − s(sin θ_en − sin θ)) for
-    /// every s (NOTES.md: reproduces the paper's sign of dp/ds and Fig. 6's caption).
+    /// every s (docs/paper-notes.md: reproduces the paper's sign of dp/ds and Fig. 6's caption).
     SlipFactor,
 }
 
@@ -99,10 +99,10 @@ pub struct PaperOptions {
     pub grouser_cohesion: bool,
     pub grouser_count: GrouserCount,
     /// Number of identical wheels summed in Eq. 2 (the paper does not state it; the literal
-    /// reading in NOTES.md uses 1).
+    /// reading in docs/paper-notes.md uses 1).
     pub wheels: u32,
     /// Net x force per wheel = P·w_n·F_n − w_τ·F_τx + P·w_g·F_g, P from `projection`; the
-    /// longitudinal shear opposes motion (NOTES.md, Fig. 6's caption).
+    /// longitudinal shear opposes motion (docs/paper-notes.md, Fig. 6's caption).
     pub weights: Weights,
     /// Propagation time T in s (the paper: 1 s).
     pub time: f64,
@@ -138,7 +138,7 @@ impl PaperOptions {
         Self::default()
     }
 
-    /// The interpretation NOTES.md finds best supported by the paper's tables: projection by
+    /// The interpretation docs/paper-notes.md finds best supported by the paper's tables: projection by
     /// sin θ_max, slip factor s in Eq. 11, no grouser cohesion term. Weights stay 1 here;
     /// `analysis::reproduction` calibrates them.
     pub fn best_supported() -> Self {
@@ -421,7 +421,7 @@ impl PaperModel {
         let shear_x = area * (d1 * sum_tx1 + d2 * sum_tx2); // Eq. 8
         let shear_y = area * (d1 * sum_ty1 + d2 * sum_ty2);
 
-        // Eqs. 13–15: Wong's grouser force; h_b = h_g (NOTES.md), β_g an option.
+        // Eqs. 13–15: Wong's grouser force; h_b = h_g (docs/paper-notes.md), β_g an option.
         let kp = (phi * 0.5 + FRAC_PI_4).tan();
         let kp2 = kp * kp;
         let mut per = rho * g * h_g * h_g * kp2 * (0.5 * o.grouser_angle.cos()) + q * h_g * kp2;
@@ -1646,7 +1646,7 @@ mod tests {
     #[test]
     fn literal_reference_value_is_plausible() {
         // p = T²/(2m)·(F_n − F_τx + F_g): positive, and the grouser term dominates at the
-        // paper's point (NOTES.md: p ≈ 1e-3 m scale).
+        // paper's point (docs/paper-notes.md: p ≈ 1e-3 m scale).
         let m = PaperModel::new(PaperOptions::default());
         let o = eval(&m, &REFERENCE);
         assert!(o[out::P] > 0.0);

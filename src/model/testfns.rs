@@ -1,6 +1,6 @@
 //! Analytic test functions as models (Ishigami, Sobol' G-function, linear), so that the
 //! runner and the global analyses can be checked end to end against exact indices
-//! (`../shared/reference/sensitivity-benchmarks.md`).
+//! (`docs/sensitivity-benchmarks.md`).
 
 use super::{Invalid, Model, OutputSpec, check_finite};
 use crate::params::{Domain, Group, ParamSpec, Registry};

@@ -848,22 +848,26 @@ pub fn write_design(
     write_atomic(path, &mut df, Some(md))
 }
 
-/// Write a small table of string and float columns (in that order) with metadata.
+/// Write a small table of string, unsigned-integer and float columns (in that order) with
+/// metadata.
 pub fn write_table(
     path: &Path,
     strings: Vec<(&str, Vec<String>)>,
+    ints: Vec<(&str, Vec<Option<u32>>)>,
     floats: Vec<(&str, Vec<Option<f64>>)>,
     md: Vec<(String, String)>,
 ) -> io::Result<()> {
     let n = strings
         .first()
         .map(|c| c.1.len())
+        .or_else(|| ints.first().map(|c| c.1.len()))
         .or_else(|| floats.first().map(|c| c.1.len()))
         .unwrap_or(0);
     let mut cols: Vec<Column> = strings
         .into_iter()
         .map(|(k, v)| Column::new(k.into(), v))
         .collect();
+    cols.extend(ints.into_iter().map(|(k, v)| Column::new(k.into(), v)));
     cols.extend(floats.into_iter().map(|(k, v)| Column::new(k.into(), v)));
     let mut df = DataFrame::new(n, cols).map_err(pl)?;
     write_atomic(path, &mut df, Some(md))

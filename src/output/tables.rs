@@ -66,6 +66,12 @@ pub fn write_local(
                 .map(|x| x.eq17.as_ref().map(|e| e.stencil.label().to_string()))
                 .collect::<Vec<Option<String>>>(),
         ),
+        Column::new(
+            "eq17_loop".into(),
+            rows.iter()
+                .map(|x| x.eq17.as_ref().map(|_| r.eq17_loop.label().to_string()))
+                .collect::<Vec<Option<String>>>(),
+        ),
         Column::new("elasticity".into(), o(&|x| x.elasticity)),
         Column::new("sigma".into(), o(&|x| x.sigma)),
         Column::new("uncertainty_contribution".into(), o(&|x| x.uncertainty)),
@@ -116,6 +122,13 @@ pub fn render_local(model: &dyn Model, r: &LocalResult, output: usize) -> String
     } else {
         String::new()
     };
+    if with_eq17 {
+        let _ = writeln!(
+            s,
+            "Eq. 17: the {} loop (analysis.local.eq17: guarded, printed or printed-secant); σ: the data files' sd",
+            r.eq17_loop.label()
+        );
+    }
     let _ = writeln!(
         s,
         "{:<pw$} {:>11}{eq17_head} {:>10} {:>10} {:>8}  note",

@@ -4,7 +4,7 @@
 use super::design::{DesignSpec, SaltelliBase};
 use super::diag::{self, Source, Table};
 use super::vary::Input;
-use crate::analysis::local::LocalOptions;
+use crate::analysis::local::{Eq17Loop, LocalOptions};
 use crate::model::OutputSpec;
 use crate::params::Registry;
 use crate::sampling::distributions::Distribution;
@@ -138,7 +138,22 @@ pub(super) fn parse(
                             })
                             .collect();
                     }
-                    lt.finish(src, &["h0", "iterations", "discard", "eq17_outputs"]);
+                    if let Some((v, _)) = super::choice(
+                        src,
+                        &mut lt,
+                        "eq17",
+                        &["guarded", "printed", "printed-secant"],
+                    ) {
+                        o.eq17_loop = match v.as_str() {
+                            "printed" => Eq17Loop::Printed,
+                            "printed-secant" => Eq17Loop::PrintedSecant,
+                            _ => Eq17Loop::Guarded,
+                        };
+                    }
+                    lt.finish(
+                        src,
+                        &["h0", "iterations", "discard", "eq17_outputs", "eq17"],
+                    );
                     analyses.local = Some(o);
                 }
                 other => src.error(

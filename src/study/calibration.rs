@@ -34,6 +34,14 @@ pub struct CalibrationSpec {
     pub validate: Vec<Selection>,
     /// Leave each commanded rim speed (slip level) out in turn and predict it.
     pub hold_out_vry: bool,
+    /// Gaussian priors `(parameter, mean, sd)` (SI) on fitted parameters: a fit regularised
+    /// towards published values (`prior.a1 = [0.3, 0.1]`).
+    pub priors: Vec<(usize, f64, f64)>,
+    /// After the full fit, refit only the parameters the data determine (the others fixed
+    /// at their start values): `refit = "identifiable"`.
+    pub refit_identifiable: bool,
+    /// The sinkage's zero is unknown (`free_offset = ["z"]`): fit z up to a constant offset.
+    pub z_free_offset: bool,
 }
 
 /// Parse `[calibration]`, if present; it needs the wong-reece model.
@@ -63,7 +71,16 @@ pub(super) fn parse(
         t.finish(
             src,
             &[
-                "data", "select", "targets", "report", "fit", "validate", "hold_out",
+                "data",
+                "select",
+                "targets",
+                "report",
+                "fit",
+                "validate",
+                "hold_out",
+                "prior",
+                "refit",
+                "free_offset",
             ],
         );
     }
@@ -258,6 +275,72 @@ fn parse_spec(
         }
         None => false,
     };
+    let mut priors = Vec::new();
+    if let Some(pt) = t.table(src, "prior") {
+        for (key, kspan) in pt.keys() {
+            let kp = format!("calibration.prior.{key}");
+            let Some(pi) = registry.index(&key) else {
+                let hint = registry.did_you_mean(&key);
+                src.error(
+                    kspan,
+                    &kp,
+                    format!("unknown parameter `{key}`"),
+                    format!("{hint}give priors on fitted parameters"),
+                );
+                continue;
+            };
+            if !fit.iter().any(|f| f.0 == pi) {
+                src.error(
+                    kspan.clone(),
+                    &kp,
+                    format!("`{key}` has a prior but is not fitted"),
+                    format!("add fit.{key} = [low, high], or remove the prior"),
+                );
+            }
+            let mut ptab = Table::new("calibration.prior", pt.span.clone(), pt.table);
+            match ptab.numbers(src, &key) {
+                Some(v) if v.len() == 2 && v[1].0 > 0.0 => priors.push((pi, v[0].0, v[1].0)),
+                Some(_) => src.error(
+                    kspan,
+                    &kp,
+                    "a prior is [mean, sd] with sd > 0 (SI units)",
+                    "write e.g. prior.a1 = [0.3, 0.1] (a published value and its spread)",
+                ),
+                None => {}
+            }
+        }
+    }
+    let refit_identifiable = match t.string(src, "refit") {
+        Some((r, _)) if r == "identifiable" => true,
+        Some((r, span)) => {
+            src.error(
+                span,
+                "calibration.refit",
+                format!("`{r}` is not a valid choice"),
+                "use \"identifiable\" (refit only the parameters the data determine)",
+            );
+            false
+        }
+        None => false,
+    };
+    let mut z_free_offset = false;
+    if let Some(list) = t.strings(src, "free_offset") {
+        for (k, span) in list {
+            if k == "z" {
+                z_free_offset = true;
+            } else {
+                src.error(span, "calibration.free_offset", format!("`{k}` cannot have a free offset"), "only the sinkage can: free_offset = [\"z\"] (its reference point is hand-set in the data)");
+            }
+        }
+        if z_free_offset && sigma_z.is_none() {
+            src.error(
+                t.span.clone(),
+                "calibration.free_offset",
+                "a free sinkage offset needs the sinkage as a target",
+                "add z = <sigma in m> to targets",
+            );
+        }
+    }
     Some(CalibrationSpec {
         data,
         select,
@@ -266,5 +349,8 @@ fn parse_spec(
         fit,
         validate,
         hold_out_vry,
+        priors,
+        refit_identifiable,
+        z_free_offset,
     })
 }
