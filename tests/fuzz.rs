@@ -267,10 +267,21 @@ fn capped(d: &DesignSpec) -> DesignSpec {
         DesignSpec::MonteCarlo { n } => DesignSpec::MonteCarlo { n: n.min(32) },
         DesignSpec::LatinHypercube { n } => DesignSpec::LatinHypercube { n: n.min(32) },
         DesignSpec::Sobol { n } => DesignSpec::Sobol { n: n.min(32) },
-        DesignSpec::Saltelli { n, second_order } => DesignSpec::Saltelli {
-            n: n.min(16),
+        DesignSpec::Saltelli {
+            n,
             second_order,
-        },
+            base,
+            replicates,
+        } => {
+            // Keep n a multiple of the replicates (each replicate is its own sequence).
+            let r = u64::from(replicates.max(1));
+            DesignSpec::Saltelli {
+                n: (n / r).clamp(1, (16 / r).max(1)) * r,
+                second_order,
+                base,
+                replicates,
+            }
+        }
         DesignSpec::Grid { points } => DesignSpec::Grid {
             points: points.iter().map(|&p| p.min(8)).collect(),
         },

@@ -11,8 +11,8 @@ use grouser::output;
 use std::path::{Path, PathBuf};
 
 /// Exit code when the fit completed but the data (and priors) do not determine every
-/// fitted parameter.
-const NOT_IDENTIFIED: u8 = 3;
+/// fitted parameter: the contract's 3, "finished, but not all of it can be trusted".
+const NOT_IDENTIFIED: u8 = super::exit::FAILED_SAMPLES;
 
 pub(super) fn cmd_calibrate(path: &Path, out: Option<PathBuf>) -> Result<u8, Fail> {
     let study = load(path)?;

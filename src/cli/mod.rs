@@ -34,7 +34,8 @@ pub(crate) mod exit {
     /// unreadable or invalid; nothing is written. (clap's usage errors are 2 too.)
     pub const INPUT: u8 = 2;
     /// Finished, but some samples failed (rows with a status and a reason), or `analyze`
-    /// found no row it could analyse.
+    /// found no row it could analyse, or `calibrate`'s data (and priors) do not determine
+    /// every fitted parameter.
     pub const FAILED_SAMPLES: u8 = 3;
     /// Interrupted by SIGINT (128 + 2) or SIGTERM (128 + 15).
     pub const SIGINT: u8 = 130;
