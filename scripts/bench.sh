@@ -14,8 +14,8 @@
 #  3. the same with the 10 varied inputs and the derived mass of studies/reference.toml
 #     (best-supported preset, 4 wheels), --threads 1 and 2;
 #  4. the paper's own problem as one study: all 22 parameters varied (about +-10 %),
-#     Saltelli design with N = 4096 and second order (188,416 runs), Sobol' indices of p
-#     with 100 bootstrap resamples, nothing else: wall time of the whole `grouser run`,
+#     Saltelli design with N = 4096 and second order (188,416 runs) on Monte Carlo base
+#     points, Sobol' indices of p with 100 bootstrap resamples, nothing else: wall time of the whole `grouser run`,
 #     --threads 2 (the issue's target: under 0.5 s).
 #
 # Knobs (environment): BENCH_ROWS, BENCH_REPEATS, BENCH_KEEP, GROUSER (binary; default
@@ -152,6 +152,7 @@ keep = ["p"]
 kind = "saltelli"
 n = 4096
 second_order = true
+base = "monte-carlo"   # 100 bootstrap resamples, like SALib's; the bootstrap needs independent rows
 
 [analysis]
 sobol = { bootstrap = 100, confidence = 0.95 }

@@ -1325,3 +1325,110 @@ fn eq17_loop_is_selectable_and_recorded() {
         }
     }
 }
+
+// ---------------------------------------------------------------------------------------
+// Documentation
+
+/// Every repository path cited in docs/, studies/, README.md and ARCHITECTURE.md exists,
+/// no file there cites the non-project `../shared`, and every example study in docs/ (a
+/// `toml` block with a `[study]` table) validates.
+#[test]
+fn docs_examples_validate_and_cited_paths_exist() {
+    let r = root();
+    let mut files: Vec<PathBuf> = vec![r.join("README.md"), r.join("ARCHITECTURE.md")];
+    for dir in ["docs", "studies"] {
+        for e in fs::read_dir(r.join(dir)).unwrap() {
+            let p = e.unwrap().path();
+            if p.extension().is_some_and(|x| x == "md" || x == "toml") {
+                files.push(p);
+            }
+        }
+    }
+    files.sort();
+    const TOP: [&str; 8] = [
+        "data/", "docs/", "studies/", "src/", "tests/", "scripts/", "benches/", ".ci/",
+    ];
+    let mut missing = Vec::new();
+    for f in &files {
+        let text = fs::read_to_string(f).unwrap();
+        let rel = f.strip_prefix(&r).unwrap().display().to_string();
+        if text.contains("../shared") || text.contains("/work/shared") {
+            missing.push(format!(
+                "{rel}: cites ../shared, which is not part of the project"
+            ));
+        }
+        // Tokens that start like a repository path (optionally after ../), up to a
+        // character that cannot be part of one.
+        let bytes = text.as_bytes();
+        for (i, _) in text.char_indices() {
+            let rest = &text[i..];
+            let (ups, after) = {
+                let mut k = 0;
+                while rest[k..].starts_with("../") {
+                    k += 3;
+                }
+                (k, &rest[k..])
+            };
+            let Some(top) = TOP.iter().find(|t| after.starts_with(*t)) else {
+                continue;
+            };
+            if i > 0 {
+                let prev = bytes[i - 1] as char;
+                if prev.is_alphanumeric() || "_-./".contains(prev) {
+                    continue;
+                }
+            }
+            let len = after
+                .find(|c: char| !(c.is_alphanumeric() || "_-./".contains(c)))
+                .unwrap_or(after.len());
+            let path = after[..len].trim_end_matches(['.', '/']);
+            if path.len() <= top.len() || path.contains("...") {
+                continue;
+            }
+            // ../ paths are relative to the citing file; others to the repository root.
+            let base = if ups > 0 {
+                f.parent().unwrap().join(&rest[..ups])
+            } else {
+                r.clone()
+            };
+            if !base.join(path).exists() && !r.join(path).exists() {
+                missing.push(format!("{rel}: `{}{path}` does not exist", &rest[..ups]));
+            }
+        }
+    }
+    missing.dedup();
+    assert!(missing.is_empty(), "cited paths:\n{}", missing.join("\n"));
+
+    // The example studies of docs/.
+    let tmp = TempDir::new("doc-examples");
+    let mut n = 0;
+    let mut failures = Vec::new();
+    for f in files.iter().filter(|f| f.starts_with(r.join("docs"))) {
+        let text = fs::read_to_string(f).unwrap();
+        for (k, block) in text.split("```toml\n").skip(1).enumerate() {
+            let block = &block[..block.find("```").unwrap()];
+            if !block.contains("[study]") {
+                continue;
+            }
+            n += 1;
+            let study = tmp.join(&format!(
+                "{}-{k}.toml",
+                f.file_stem().unwrap().to_string_lossy()
+            ));
+            fs::write(
+                &study,
+                block.replace("\"../data/", &format!("\"{}/data/", r.display())),
+            )
+            .unwrap();
+            let o = grouser(tmp.path(), &["validate", s(&study)]);
+            if code(&o) != Some(0) {
+                failures.push(format!("{} block {k}:\n{}", f.display(), stderr(&o)));
+            }
+        }
+    }
+    assert!(
+        n >= 3,
+        "expected the example studies of docs/study-files.md, found {n}"
+    );
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}

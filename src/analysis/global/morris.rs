@@ -243,7 +243,7 @@ mod tests {
     #[test]
     fn agrees_with_salib() {
         // SALib 1.6 morris.analyze(problem, X, Y, num_levels=4) on the same deterministic
-        // design (tools/salib_reference.py).
+        // design (scripts/salib_reference.py).
         const MU: [f64; 3] = [
             8.953813332259728,
             -2.3092638912203257e-15,

@@ -918,7 +918,7 @@ mod tests {
         assert_eq!(one.s1[0].value, other.s1[0].value);
     }
 
-    /// Weyl-sequence design reproducible bit for bit in Python (`tools/salib_reference.py`).
+    /// Weyl-sequence design reproducible bit for bit in Python (`scripts/salib_reference.py`).
     fn weyl_ab(n: usize, d: usize) -> (Vec<f64>, Vec<f64>) {
         const PRIMES: [f64; 12] = [2., 3., 5., 7., 11., 13., 17., 19., 23., 29., 31., 37.];
         let unit = |j: usize, c: usize| ((j + 1) as f64 * (PRIMES[c].sqrt() % 1.0)) % 1.0;
