@@ -1432,3 +1432,41 @@ fn docs_examples_validate_and_cited_paths_exist() {
     );
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
+
+/// No bundled study produces a physically impossible output without saying so: every
+/// study in studies/ runs, and where the run reports physically impossible rows, the study
+/// file says so itself.
+#[test]
+fn bundled_studies_say_when_outputs_are_physically_impossible() {
+    let tmp = TempDir::new("bundled");
+    let mut said = Vec::new();
+    for e in fs::read_dir(root().join("studies")).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_none_or(|x| x != "toml") {
+            continue;
+        }
+        let text = fs::read_to_string(&p).unwrap();
+        if text.contains("[calibration]") {
+            continue; // grouser calibrate, not run
+        }
+        let name = p.file_stem().unwrap().to_string_lossy().to_string();
+        let o = grouser(tmp.path(), &["run", s(&p), "--out", &name]);
+        assert!(
+            matches!(code(&o), Some(0) | Some(3)),
+            "{name}: {:?}\n{}",
+            o.status,
+            stderr(&o)
+        );
+        let err = stderr(&o);
+        assert!(err.contains("convergence:"), "{name}: no verdict\n{err}");
+        if err.contains("physically impossible") {
+            assert!(
+                text.to_lowercase().contains("physically impossible"),
+                "{name} reports physically impossible rows but its study file does not say so:\n{err}"
+            );
+            said.push(name);
+        }
+    }
+    // The a1 sweep of Fig. 2 has them (a1 <= 0.03) and says so.
+    assert_eq!(said, vec!["fig2-a1-sweep".to_string()]);
+}
