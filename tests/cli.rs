@@ -1019,12 +1019,12 @@ n = 8
     }
     // The metadata lists the inputs in the same order.
     let md = grouser::output::read_metadata(&tmp.join("design.parquet")).unwrap();
-    let inputs = &md.iter().find(|(k, _)| k == "grouser.inputs").unwrap().1;
-    let keys: Vec<&str> = inputs
-        .split("; ")
-        .map(|e| e.split('=').next().unwrap())
-        .collect();
-    assert_eq!(keys, ["k_x", "K_c", "phi", "a1"]);
+    let doc: serde_json::Value =
+        serde_json::from_str(&md.iter().find(|(k, _)| k == "grouser.json").unwrap().1).unwrap();
+    assert_eq!(
+        doc["varied"],
+        serde_json::json!(["k_x", "K_c", "phi", "a1"])
+    );
 }
 
 // ---------------------------------------------------------------------------------------
@@ -1163,7 +1163,7 @@ fn reference_study_is_coherent_converged_and_matches_the_report() {
     let study = root().join("studies/reference.toml");
     let o = grouser(tmp.path(), &["run", s(&study), "--out", "ref"]);
     expect_code(&o, 0, "run the reference study");
-    let err = stderr(&o);
+    let (err, terminal) = (stderr(&o), stdout(&o));
     let read = |f: &str| {
         ParquetReader::new(fs::File::open(tmp.join("ref").join(f)).unwrap())
             .finish()
@@ -1219,14 +1219,22 @@ fn reference_study_is_coherent_converged_and_matches_the_report() {
         "p = {f} at the base point, the report prints {printed}"
     );
 
-    // A converged verdict for every kept output, printed and written.
-    for out in ["p", "v", "F_n", "F_tx", "F_g", "F_x"] {
+    // A converged verdict for every kept output, printed (in its ranking table on stdout)
+    // and written.
+    for key in ["p", "v", "F_n", "F_tx", "F_g", "F_x"] {
+        let table = terminal
+            .split("\n\n")
+            .find(|t| t.starts_with(&format!("{key} (")))
+            .unwrap_or_else(|| panic!("no ranking table for {key}:\n{terminal}"));
         assert!(
-            err.lines().any(|l| l.trim_start().starts_with(out)
-                && l.split_whitespace().nth(1) == Some("converged")),
-            "no converged verdict for {out}:\n{err}"
+            table.contains("  convergence: converged at n = 2048 base rows"),
+            "no converged verdict for {key}:\n{table}"
         );
     }
+    assert!(
+        terminal.contains("convergence rule: every ST has a 95 % half-width"),
+        "{terminal}"
+    );
     let v = read("verdicts.parquet");
     let verdicts: Vec<&str> = v
         .column("verdict")
@@ -1458,7 +1466,11 @@ fn bundled_studies_say_when_outputs_are_physically_impossible() {
             stderr(&o)
         );
         let err = stderr(&o);
-        assert!(err.contains("convergence:"), "{name}: no verdict\n{err}");
+        assert!(
+            stdout(&o).contains("convergence"),
+            "{name}: no verdict\n{}",
+            stdout(&o)
+        );
         if err.contains("physically impossible") {
             assert!(
                 text.to_lowercase().contains("physically impossible"),

@@ -217,6 +217,19 @@ fn report_figures_are_chosen_by_tables_deterministic_and_golden() {
         f7.caption
             .contains("The vertical line is the reference value")
     );
+    // The Sobol' captions name the intervals the run made (replicated RQMC on the report
+    // study's Sobol' base: grouser.sobol_intervals = rqmc-student-t(8)), not a bootstrap.
+    let rep = grouser::report::build(&tmp.0.join("report")).unwrap();
+    for id in ["sobol-p", "convergence-p"] {
+        let f = rep.figures.iter().find(|f| f.id == id).unwrap();
+        assert!(
+            f.caption.contains("replicated-RQMC")
+                && f.caption.contains("over 8 independent scramblings")
+                && !f.caption.contains("bootstrap"),
+            "{id}: {}",
+            f.caption
+        );
+    }
     let f3 = grouser::report::build(&tmp.0.join("fig3")).unwrap();
     let f3 = f3.figures.iter().find(|f| f.id == "paper-fig3").unwrap();
     assert!(

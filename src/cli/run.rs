@@ -476,10 +476,7 @@ pub(super) fn finish_outputs(
         );
     }
     // The convergence verdict of every kept output: in its ranking table above, or here.
-    print!(
-        "{}",
-        output::summary::verdicts(&res.verdicts, &tabled)
-    );
+    print!("{}", output::summary::verdicts(&res.verdicts, &tabled));
     Ok(())
 }
 

@@ -173,6 +173,10 @@ pub fn write_global(
             "grouser.convergence_rule".into(),
             crate::runner::analyze::CONVERGENCE_RULE.into(),
         ));
+        md.push((
+            "grouser.sobol_intervals".into(),
+            res.sobol_intervals.clone(),
+        ));
         write_atomic(&dir.join("convergence.parquet"), &mut df, Some(md))?;
         written.push("convergence.parquet".into());
     }

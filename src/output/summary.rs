@@ -177,9 +177,33 @@ pub fn rankings(res: &GlobalResults, output: &str, label: &str) -> String {
         );
     }
     if let Some(v) = convergence_verdict(res, output) {
-        let _ = writeln!(s, "  convergence: {v}");
+        for l in wrap(&format!("convergence: {v}"), 2, 4) {
+            let _ = writeln!(s, "{l}");
+        }
     }
     s
+}
+
+/// `text` broken at spaces into lines of at most 100 columns: the first indented by
+/// `first`, the others by `rest` spaces.
+fn wrap(text: &str, first: usize, rest: usize) -> Vec<String> {
+    let mut lines = Vec::new();
+    let mut line = " ".repeat(first);
+    let mut empty = true;
+    for word in text.split(' ') {
+        let len = line.chars().count();
+        if !empty && len + 1 + word.chars().count() > 100 {
+            lines.push(std::mem::replace(&mut line, " ".repeat(rest)));
+            empty = true;
+        }
+        if !empty {
+            line.push(' ');
+        }
+        line.push_str(word);
+        empty = false;
+    }
+    lines.push(line);
+    lines
 }
 
 /// The convergence verdict of one output: the analysis' `Verdict` when it computed one
@@ -255,7 +279,9 @@ pub fn verdicts(verdicts: &[Verdict], tabled: &[&str]) -> String {
     if !rest.is_empty() {
         let _ = writeln!(s, "convergence:");
         for v in &rest {
-            let _ = writeln!(s, "  {:<10} {}", v.output, verdict_text(v));
+            for l in wrap(&format!("{:<10} {}", v.output, verdict_text(v)), 2, 13) {
+                let _ = writeln!(s, "{l}");
+            }
         }
     }
     let mut rules: Vec<&str> = Vec::new();
@@ -265,7 +291,9 @@ pub fn verdicts(verdicts: &[Verdict], tabled: &[&str]) -> String {
         }
     }
     for r in rules {
-        let _ = writeln!(s, "convergence rule: {r}");
+        for l in wrap(&format!("convergence rule: {r}"), 0, 2) {
+            let _ = writeln!(s, "{l}");
+        }
     }
     s
 }
@@ -427,6 +455,7 @@ mod tests {
             ci_high: Some(hi),
             n_used: 1024,
             method: String::new(),
+            ci_method: "rqmc-student-t(8)".into(),
         }
     }
 
@@ -526,6 +555,41 @@ mod tests {
             "{t}"
         );
         assert!(t.contains("NOT converged at N = 1024"), "{t}");
+        assert!(t.lines().all(|l| l.chars().count() <= 100), "{t}");
+    }
+
+    #[test]
+    fn verdicts_print_the_rule_and_fit_100_columns() {
+        use crate::runner::analyze::{CONVERGENCE_RULE, Verdict, VerdictStatus};
+        let v = Verdict {
+            output: "F_tx".into(),
+            measure: "ST".into(),
+            rule: CONVERGENCE_RULE.into(),
+            status: VerdictStatus::NotConverged,
+            n: 1024,
+            unit: "base rows",
+            ratio: 0.134,
+            limiting_parameter: "theta_en".into(),
+            suggested_n: Some(4096),
+            note:
+                "half-width ∝ n^-0.85 over the nested subsets: about n = 4096 would meet the rule"
+                    .into(),
+        };
+        let res = GlobalResults {
+            verdicts: vec![v.clone()],
+            ..GlobalResults::default()
+        };
+        let line = convergence_verdict(&res, "F_tx").unwrap();
+        assert!(
+            line.starts_with("NOT converged at n = 1024 base rows (largest ST half-width 13.4 %"),
+            "{line}"
+        );
+        let t = verdicts(&[v], &[]);
+        assert!(t.contains("about n = 4096 would meet"), "{t}");
+        assert!(
+            t.contains("convergence rule: every ST has a 95 % half-width"),
+            "{t}"
+        );
         assert!(t.lines().all(|l| l.chars().count() <= 100), "{t}");
     }
 }

@@ -31,6 +31,30 @@ fn figure(id: String, section: &'static str, chart: Chart, caption: String) -> F
     }
 }
 
+/// How a run's Sobol' intervals were made, as the end of a caption's "of X" clause (from
+/// the table's `grouser.sobol_intervals` metadata): ` with their 95 % replicated-RQMC
+/// (...) intervals`, ` with their 95 % bootstrap (...) intervals`, or ` (without
+/// confidence intervals: ...)`. `noun` is what the intervals are drawn as (`confidence
+/// intervals`, `bands`).
+fn with_intervals(t: &Table, noun: &str) -> String {
+    let inner = |m: &str, head: &str| m.trim_start_matches(head).trim_end_matches(')').to_string();
+    match t.meta("grouser.sobol_intervals") {
+        Some(m) if m.starts_with("rqmc-student-t(") => format!(
+            " with their 95 % replicated-RQMC {noun} (Student t over {} independent scramblings of the Sobol' sequence)",
+            inner(m, "rqmc-student-t(")
+        ),
+        Some(m) if m.starts_with("bootstrap-percentile(") => format!(
+            " with their 95 % bootstrap {noun} (percentile, {} resamples of the Monte Carlo base rows)",
+            inner(m, "bootstrap-percentile(")
+        ),
+        Some("none") => {
+            " (without confidence intervals: a single scrambled Sobol' sequence has no independent replicate to measure its error)".into()
+        }
+        // Tables written before the metadata existed: the bootstrap was the only method.
+        _ => format!(" with their 95 % bootstrap {noun}"),
+    }
+}
+
 /// Distinct values of a string column, in order of first appearance.
 fn distinct<'a>(t: &'a Table, col: &str, keep: impl Fn(usize) -> bool) -> Vec<&'a str> {
     let mut out: Vec<&str> = Vec::new();
@@ -138,8 +162,8 @@ pub fn sobol_bars(sobol: &Table, meta: &RunMeta) -> Vec<Figure> {
             height: H,
         };
         let caption = format!(
-            "First-order (S1, Saltelli 2010) and total (ST, Jansen 1999) Sobol' indices of {out} with their {} bootstrap confidence intervals{}, parameters ordered by ST. ST − S1 is the share of variance from interactions.",
-            "95 %",
+            "First-order (S1, Saltelli 2010) and total (ST, Jansen 1999) Sobol' indices of {out}{}{}, parameters ordered by ST. ST − S1 is the share of variance from interactions.",
+            with_intervals(sobol, "confidence intervals"),
             n.map(|n| format!(" from N = {} base rows", n as u64))
                 .unwrap_or_default()
         );
@@ -289,7 +313,7 @@ pub fn rank_scatter(rankings: &Table, agreement: Option<&Table>, meta: &RunMeta)
             Some(g) => g,
             None => continue,
         };
-        let local: Vec<(&str, BTreeMap<String, f64>)> = ["uncertainty_contribution", "elasticity"]
+        let local: Vec<(&str, BTreeMap<String, f64>)> = ["spread_contribution", "elasticity"]
             .iter()
             .map(|m| (*m, ranks(m)))
             .filter(|(_, r)| !r.is_empty())
@@ -533,7 +557,8 @@ pub fn convergence(conv: &Table, meta: &RunMeta) -> Vec<Figure> {
             "Convergence",
             chart,
             format!(
-                "Total indices of {out} on nested subsets of the Sobol' design (N base rows) with their 95 % bootstrap bands, and the rule: {rule}. {verdict}{more}"
+                "Total indices of {out} on nested subsets of the Sobol' design (N base rows){}, and the rule: {rule}. {verdict}{more}",
+                with_intervals(conv, "bands")
             ),
         ));
     }

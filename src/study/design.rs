@@ -78,7 +78,9 @@ impl DesignSpec {
             | DesignSpec::LatinHypercube { n }
             | DesignSpec::Sobol { n }
             | DesignSpec::List { n } => Some(*n),
-            DesignSpec::Saltelli { n, second_order, .. } => {
+            DesignSpec::Saltelli {
+                n, second_order, ..
+            } => {
                 let per = if *second_order {
                     d.checked_mul(2)?.checked_add(2)?
                 } else {
