@@ -312,9 +312,13 @@ fn finish(sums: &[f64], n: f64, d: usize, second_order: bool, out: &mut Vec<f64>
     out.clear();
     let inv = 1.0 / n;
     let m_ab = 0.5 * (sums[SUM_A] + sums[SUM_B]) * inv;
-    let v = 0.5 * (sums[SUM_A2] + sums[SUM_B2]) * inv - m_ab * m_ab;
+    let sq = 0.5 * (sums[SUM_A2] + sums[SUM_B2]) * inv;
+    let v = sq - m_ab * m_ab;
     let n_pairs = if second_order { d * (d - 1) / 2 } else { 0 };
-    if v.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+    // V below the rounding error of the difference sq − m² is zero: a subsample (bootstrap
+    // or RQMC replicate) whose A and B rows all give the same value, e.g. a rare 0/1
+    // output that no A or B row of it shows, would otherwise divide by rounding noise.
+    if v.partial_cmp(&(64.0 * f64::EPSILON * sq)) != Some(std::cmp::Ordering::Greater) {
         out.resize(3 * d + n_pairs, 0.0);
         return;
     }
@@ -1135,5 +1139,23 @@ mod coverage {
         // Too few rows in a replicate, or a single replicate, is an error.
         assert!(sobol_replicated(&layout, &y, &valid, 1, 0.9).is_err());
         assert!(sobol_replicated(&layout, &y, &valid, 200, 0.9).is_err());
+    }
+
+    #[test]
+    fn a_subsample_whose_a_and_b_rows_do_not_vary_gives_zeros_not_rounding_noise() {
+        // A rare two-valued output (a rover getting stuck): a replicate (or bootstrap
+        // resample) of 64 base rows whose A and B rows all show the same standardised
+        // value c, while an AB_i row differs. Its V = mean(f²) − mean(f)² is rounding noise
+        // (here 4ε·c²); it gave ST ~ 1e15 in a bundled study.
+        let (n, c, d) = (64.0, -0.0723, 2);
+        let mut sums = vec![0.0; N_BASE + PER_INPUT * d];
+        sums[SUM_A] = n * c;
+        sums[SUM_B] = n * c;
+        sums[SUM_A2] = n * c * c * (1.0 + 4.0 * f64::EPSILON);
+        sums[SUM_B2] = sums[SUM_A2];
+        sums[N_BASE + 1] = 1.0; // Σ (f_A − f_AB1)² of the one differing AB_1 row
+        let mut out = Vec::new();
+        finish(&sums, n, d, false, &mut out);
+        assert_eq!(out, vec![0.0; 3 * d], "{out:?}");
     }
 }
