@@ -1399,6 +1399,21 @@ fn docs_examples_validate_and_cited_paths_exist() {
             } else {
                 r.clone()
             };
+            // `studies/rover-*.toml`: a glob, cited correctly when some file matches it.
+            if after[len..].starts_with('*') {
+                let full = after[..len].to_string();
+                let (dir, prefix) = full.rsplit_once('/').unwrap_or(("", full.as_str()));
+                let matches = [base.join(dir), r.join(dir)].iter().any(|d| {
+                    fs::read_dir(d).is_ok_and(|es| {
+                        es.filter_map(Result::ok)
+                            .any(|e| e.file_name().to_string_lossy().starts_with(prefix))
+                    })
+                });
+                if !matches {
+                    missing.push(format!("{rel}: `{}{full}*` matches no file", &rest[..ups]));
+                }
+                continue;
+            }
             if !base.join(path).exists() && !r.join(path).exists() {
                 missing.push(format!("{rel}: `{}{path}` does not exist", &rest[..ups]));
             }

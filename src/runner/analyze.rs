@@ -7,7 +7,7 @@ use crate::analysis::global::{active, dgsm, morris, pce, rank, regression, sobol
 use crate::analysis::local::{LocalOptions, LocalResult, local_analysis};
 use crate::model::Model;
 use crate::sampling::distributions::Distribution;
-use crate::study::{DesignSpec, SaltelliBase, Study};
+use crate::study::{DesignSpec, SaltelliBase, SobolSpec, Study};
 
 /// The evaluated rows of a study, as plain columns.
 #[derive(Debug, Clone, Default)]
@@ -644,6 +644,46 @@ fn germ(dist: &Distribution) -> Option<pce::Germ> {
     }
 }
 
+/// The number of independent replicates a Saltelli design's intervals come from: its
+/// scramblings on a Sobol' base, 1 (the bootstrap over independent rows) on a Monte Carlo
+/// base.
+pub fn design_replicates(base: &SaltelliBase, replicates: u32) -> usize {
+    match base {
+        SaltelliBase::Sobol => replicates as usize,
+        SaltelliBase::MonteCarlo => 1,
+    }
+}
+
+/// Sobol' indices with the interval that fits the design: the Student-t interval over
+/// `reps` >= 2 independent scramblings of a Sobol' design (replicated RQMC), else the
+/// bootstrap over independent (Monte Carlo) base rows with `bootstrap` resamples (0: no
+/// interval). The end-of-run indices and the time-resolved ones (`runner::timeline`) use
+/// it alike.
+pub fn sobol_by_design(
+    layout: &sobol::SaltelliLayout,
+    y: &[f64],
+    valid: &[bool],
+    reps: usize,
+    spec: &SobolSpec,
+    bootstrap: usize,
+    seed: u64,
+) -> Result<sobol::SobolResult, crate::analysis::global::error::GsaError> {
+    if reps >= 2 {
+        sobol::sobol_replicated(layout, y, valid, reps, spec.confidence)
+    } else {
+        sobol::sobol(
+            layout,
+            y,
+            valid,
+            &sobol::SobolOptions {
+                bootstrap,
+                confidence: spec.confidence,
+                seed,
+            },
+        )
+    }
+}
+
 /// Run the analyses `study` asks for. `local` is the local analysis at the base point, when
 /// one was computed.
 ///
@@ -684,27 +724,9 @@ pub fn analyze(
             d,
             second_order: *second_order,
         };
-        // The interval that fits the design: replicates of a scrambled Sobol' design,
-        // the bootstrap over independent (Monte Carlo) base rows.
-        let reps = match base {
-            SaltelliBase::Sobol => *replicates as usize,
-            SaltelliBase::MonteCarlo => 1,
-        };
+        let reps = design_replicates(base, *replicates);
         let estimate = |layout: &sobol::SaltelliLayout, y: &[f64], valid: &[bool], boot: usize| {
-            if reps >= 2 {
-                sobol::sobol_replicated(layout, y, valid, reps, spec.confidence)
-            } else {
-                sobol::sobol(
-                    layout,
-                    y,
-                    valid,
-                    &sobol::SobolOptions {
-                        bootstrap: boot,
-                        confidence: spec.confidence,
-                        seed,
-                    },
-                )
-            }
+            sobol_by_design(layout, y, valid, reps, spec, boot, seed)
         };
         let outputs = if n_rows == layout.n_rows() {
             &ev.outputs[..]

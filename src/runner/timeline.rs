@@ -94,8 +94,15 @@ pub fn time_indices(
     n_rows: usize,
     warnings: &mut Vec<String>,
 ) -> Vec<TimeIndex> {
-    let (Some(spec), DesignSpec::Saltelli { n, second_order }) =
-        (&study.analyses.sobol, &study.design)
+    let (
+        Some(spec),
+        DesignSpec::Saltelli {
+            n,
+            second_order,
+            base,
+            replicates,
+        },
+    ) = (&study.analyses.sobol, &study.design)
     else {
         return Vec::new();
     };
@@ -118,11 +125,9 @@ pub fn time_indices(
         .collect();
     let times = &study.run.trajectory_times;
     let at = by_time(rec, times, n_rows);
-    let opts = sobol::SobolOptions {
-        bootstrap: spec.bootstrap.min(1000),
-        confidence: spec.confidence,
-        seed: study.seed,
-    };
+    // The intervals that fit the design, as for the end-of-run indices: replicated RQMC on
+    // a Sobol' base, the bootstrap on a Monte Carlo base.
+    let reps = crate::runner::analyze::design_replicates(base, *replicates);
     let mut out = Vec::new();
     let mut flat: Vec<(String, Vec<f64>)> = Vec::new();
     for (name, col) in &rec.columns {
@@ -135,7 +140,15 @@ pub fn time_indices(
                     valid[row] = y[row].is_finite();
                 }
             }
-            match sobol::sobol(&layout, &y, &valid, &opts) {
+            match crate::runner::analyze::sobol_by_design(
+                &layout,
+                &y,
+                &valid,
+                reps,
+                spec,
+                spec.bootstrap.min(1000),
+                study.seed,
+            ) {
                 Ok(res) if res.zero_variance => {
                     if let Some(f) = flat.iter_mut().find(|f| f.0 == *name) {
                         f.1.push(t);
