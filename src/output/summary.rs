@@ -22,14 +22,14 @@ fn sci(v: f64) -> String {
     if !v.is_finite() {
         return "-".into();
     }
-    if v != 0.0 && (v.abs() < 0.01 || v.abs() >= 1e4) {
+    if v == 0.0 {
+        // -0.0 (e.g. the elasticity of a parameter whose base value is 0) prints as 0.
+        return "0".into();
+    }
+    if v.abs() < 0.01 || v.abs() >= 1e4 {
         format!("{v:.2e}")
     } else {
-        let d = if v == 0.0 {
-            0
-        } else {
-            (2 - v.abs().log10().floor() as i32).max(0) as usize
-        };
+        let d = (2 - v.abs().log10().floor() as i32).max(0) as usize;
         format!("{v:.d$}")
     }
 }
@@ -443,6 +443,15 @@ pub fn sweep(table: &crate::output::table::Table, inputs: &[String], outputs: &[
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn signed_zero_prints_as_zero() {
+        assert_eq!(sci(-0.0), "0");
+        assert_eq!(sci(0.0), "0");
+        assert_eq!(sci(-0.326), "-0.326");
+        assert_eq!(sci(1.25), "1.25");
+        assert_eq!(sci(7.17e-4), "7.17e-4");
+    }
     use crate::runner::analyze::{Agreement, Convergence, Ranking};
 
     fn tidy(p: &str, m: &str, e: f64, lo: f64, hi: f64) -> Tidy {
