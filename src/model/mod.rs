@@ -8,6 +8,7 @@
 pub mod paper;
 pub mod quadrature;
 pub mod rover;
+pub mod simd;
 pub mod testfns;
 pub mod wong_reece;
 

@@ -32,8 +32,8 @@
 //!
 //! ## Fast path
 //! `evaluate` uses a separate `f64` path (module `fast`) with the same arrangement,
-//! polynomial kernels and SIMD lanes; a test checks that it agrees with this generic path
-//! (the one AD differentiates) to 1e-12 relative.
+//! polynomial kernels (`model::simd`) and SIMD lanes; a test checks that it agrees with
+//! this generic path (the one AD differentiates) to 1e-12 relative.
 
 use super::quadrature::CubicRule;
 use super::{Invalid, Model, OutputSpec, Smoothness, check_finite, seed_duals};
@@ -663,8 +663,10 @@ impl PaperModel {
 /// * The σ chains (sin/vers → ln → exp) of all blocks are issued before the shear parts,
 ///   so that they overlap in the out-of-order window.
 /// * Written over `[f64; W]` lanes so that LLVM vectorises them; on x86-64 an AVX2+FMA
-///   copy is selected at run time (AVX-512 would need Rust 1.89 for its target feature;
-///   the crate supports 1.85).
+///   copy is selected at run time by `simd::dispatch` (AVX-512 would need Rust 1.89 for
+///   its target feature; the crate supports 1.85).
+/// * The kernels themselves (exp, expm1, ln, sin/cos, versine, lane helpers) live in
+///   `model::simd`; this module keeps the paper's arrangement of them.
 ///
 /// The path declines (returns `None`) where its kernels would not apply: a or b beyond
 /// π/4, w_r/w_w outside [1e-150, 1e150]; non-finite results are recomputed by the generic
@@ -672,12 +674,13 @@ impl PaperModel {
 /// points and that every tier is exercised.
 mod fast {
     use super::{GrouserCount, PaperModel, Projection, ShearDisplacement, WheelForces};
+    use crate::model::simd::{
+        self, Kernel, TIER_ANY, TIER_MID, TIER_SMALL, TIER_WIDE, W, div4, exp, exp_m1_tier,
+        exp_m1_tiny, ln, mad, sin_cos4, sin_vers, sin_vers_tier,
+    };
     use crate::params::paper::idx;
     use crate::params::{Domain, Registry};
     use std::f64::consts::{FRAC_PI_4, PI};
-
-    /// Lanes per block.
-    pub const W: usize = 4;
 
     /// A quadrature rule in blocks of `W` lanes; padding lanes repeat node 0 with weight 0
     /// (finite wherever a real node is, contributing exactly 0).
@@ -759,293 +762,6 @@ mod fast {
             }
             ok
         }
-    }
-
-    /// `a·b + c`, fused where the target has FMA (`F = true` only inside the FMA copy).
-    #[inline(always)]
-    fn mad<const F: bool>(a: f64, b: f64, c: f64) -> f64 {
-        if F { a.mul_add(b, c) } else { a * b + c }
-    }
-
-    /// `c[0] + c[1]·z + ... + c[K−1]·z^(K−1)`: the two lowest orders as in Horner's scheme
-    /// (so the final roundings are Horner's), the rest by Estrin's scheme (pairs combined
-    /// with z, z², z⁴, ...): about log2(K) + 2 dependent steps instead of K − 1, which
-    /// matters because the node loop is latency-bound.
-    #[inline(always)]
-    fn horner<const F: bool, const K: usize>(z: f64, c: &[f64; K]) -> f64 {
-        const { assert!(K >= 1 && K <= 18) };
-        if K <= 3 {
-            let mut p = c[K - 1];
-            let mut i = K - 1;
-            while i > 0 {
-                i -= 1;
-                p = mad::<F>(p, z, c[i]);
-            }
-            return p;
-        }
-        let mut t = [0.0f64; 16];
-        t[..K - 2].copy_from_slice(&c[2..]);
-        let mut n = K - 2;
-        let mut p = z;
-        while n > 1 {
-            let mut j = 0;
-            while 2 * j < n {
-                t[j] = if 2 * j + 1 < n {
-                    mad::<F>(t[2 * j + 1], p, t[2 * j])
-                } else {
-                    t[2 * j]
-                };
-                j += 1;
-            }
-            n = n.div_ceil(2);
-            p *= p;
-        }
-        mad::<F>(mad::<F>(t[0], z, c[1]), z, c[0])
-    }
-
-    const fn inv_factorials<const K: usize>(first: u32, step: u32, alternate: bool) -> [f64; K] {
-        // c[i] = ±1/(first + step·i)!
-        let mut c = [0.0; K];
-        let mut i = 0;
-        while i < K {
-            let m = first + step * i as u32;
-            let mut f = 1.0;
-            let mut j = 2;
-            while j <= m {
-                f *= j as f64;
-                j += 1;
-            }
-            c[i] = if alternate && i % 2 == 1 {
-                -1.0 / f
-            } else {
-                1.0 / f
-            };
-            i += 1;
-        }
-        c
-    }
-
-    // Polynomial coefficients. The `*_MM` sets are near-minimax fits (Chebyshev
-    // interpolation in 50-digit arithmetic, coefficients rounded to f64; max relative error
-    // of the rounded polynomial on its interval as stated, below 2^-56 = 1.4e-17 in every
-    // case); the others are Taylor series. The kernels' accuracy against std (< 2 ulp) is
-    // tested in `fast_kernels_are_accurate`.
-
-    /// sin r/r as a polynomial in z = r², |r| ≤ π/4 (error 1.3e-17).
-    const SIN_MM: [f64; 7] = [
-        1.0,
-        -0.16666666666666616,
-        0.008333333333320363,
-        -0.000198412698286503,
-        2.755731337640013e-06,
-        -2.5050716974102745e-08,
-        1.5894736651849094e-10,
-    ];
-    /// vers r/r² = (1 − cos r)/r² in z = r², |r| ≤ π/4 (error 1.5e-18).
-    const VERS_MM: [f64; 7] = [
-        0.5,
-        -0.04166666666666664,
-        0.0013888888888880775,
-        -2.480158729369346e-05,
-        2.7557315566341895e-07,
-        -2.0875886738047052e-09,
-        1.1367998654022494e-11,
-    ];
-    /// Taylor series of sin r/r and vers r/r² in z = r² for |r| ≤ 1/4 (truncation < 1e-17).
-    const SIN6: [f64; 6] = inv_factorials::<6>(1, 2, true);
-    const VERS6: [f64; 6] = inv_factorials::<6>(2, 2, true);
-    /// e^r, |r| ≤ ln2/2 (error 4.5e-19).
-    const EXP_MM: [f64; 13] = [
-        1.0,
-        1.0,
-        0.5,
-        0.16666666666666702,
-        0.04166666666666669,
-        0.008333333333309528,
-        0.001388888888887189,
-        0.00019841269909217103,
-        2.4801587350110797e-05,
-        2.7557224958392247e-06,
-        2.7557251904174645e-07,
-        2.511486952878343e-08,
-        2.0921579965040036e-09,
-    ];
-    /// (e^x − 1)/x, |x| ≤ ln2/2 (error 1.8e-18): the reduced argument of `exp_m1` and
-    /// tier MID without reduction.
-    const EXPM1_MM: [f64; 12] = [
-        1.0,
-        0.5,
-        0.1666666666666668,
-        0.04166666666666668,
-        0.008333333333319601,
-        0.0013888888888879082,
-        0.00019841269890047113,
-        2.480158733642132e-05,
-        2.7557240918578656e-06,
-        2.755726330147453e-07,
-        2.511003760607976e-08,
-        2.091812945504989e-09,
-    ];
-    /// (e^x − 1)/x, |x| ≤ 1/8 (error 1.1e-17): tier SMALL.
-    const EXPM1_SMALL_MM: [f64; 9] = [
-        1.0,
-        0.49999999999999944,
-        0.1666666666666666,
-        0.041666666667159555,
-        0.00833333333337814,
-        0.0013888887753297243,
-        0.00019841268808950876,
-        2.481127714200542e-05,
-        2.7566127929189027e-06,
-    ];
-    /// (e^x − 1)/x = Σ x^k/(k+1)!, k ≤ 6, |x| ≤ 1/64 (truncation < 6e-18): lateral tier.
-    const EXPM1_7: [f64; 7] = inv_factorials::<7>(1, 1, false);
-    /// ln m = s·P(s²), s = (m − 1)/(m + 1), P(z) = 2·atanh(√z)/√z, |s| ≤ 0.1716
-    /// (error 3.0e-18).
-    const ATANH_MM: [f64; 8] = [
-        2.0,
-        0.6666666666666765,
-        0.3999999999930234,
-        0.2857142876064168,
-        0.22222197056725942,
-        0.1818363168023494,
-        0.15312528148213864,
-        0.14809710362227382,
-    ];
-
-    /// (sin r, 1 − cos r) for |r| ≤ π/4.
-    #[inline(always)]
-    fn sin_vers<const F: bool>(r: f64) -> (f64, f64) {
-        let z = r * r;
-        (
-            r * horner::<F, 7>(z, &SIN_MM),
-            z * horner::<F, 7>(z, &VERS_MM),
-        )
-    }
-
-    /// 1.5·2^52: adding it rounds to an integer held in the low mantissa bits.
-    const MAGIC: f64 = 6755399441055744.0;
-    const LN2_HI: f64 = 0.693_147_180_369_123_8;
-    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
-
-    /// x = n·ln2 + r with |r| ≤ ln2/2: (r, s1, s2) with 2^n = s1·s2, both halves normal
-    /// (their product is subnormal, 0 or inf where 2^n is).
-    #[inline(always)]
-    fn reduce_exp<const F: bool>(x: f64) -> (f64, f64, f64) {
-        let x = x.clamp(-746.0, 710.0); // NaN stays NaN
-        let t = mad::<F>(x, std::f64::consts::LOG2_E, MAGIC);
-        let n = t - MAGIC;
-        let r = mad::<F>(-n, LN2_HI, x);
-        let r = mad::<F>(-n, LN2_LO, r);
-        // 2^n as 2^n1·2^n2, n1 = round(n/2).
-        let t1 = mad::<F>(n, 0.5, MAGIC);
-        let n2 = n - (t1 - MAGIC);
-        let t2 = n2 + MAGIC;
-        let bias = 1023u64.wrapping_sub(MAGIC.to_bits());
-        let s1 = f64::from_bits(t1.to_bits().wrapping_add(bias) << 52);
-        let s2 = f64::from_bits(t2.to_bits().wrapping_add(bias) << 52);
-        (r, s1, s2)
-    }
-
-    /// e^x for any x (NaN propagates; overflow gives +inf, underflow subnormals/0).
-    #[inline(always)]
-    fn exp<const F: bool>(x: f64) -> f64 {
-        let (r, s1, s2) = reduce_exp::<F>(x);
-        horner::<F, 13>(r, &EXP_MM) * s1 * s2
-    }
-
-    /// e^x − 1 for any x, accurate near 0: 2^n·(e^r − 1) + (2^n − 1), where 2^n − 1 is
-    /// exact (0 for |x| ≤ ln2/2).
-    #[inline(always)]
-    fn exp_m1<const F: bool>(x: f64) -> f64 {
-        let (r, s1, s2) = reduce_exp::<F>(x);
-        let pm1 = r * horner::<F, 12>(r, &EXPM1_MM);
-        let s = s1 * s2;
-        mad::<F>(s, pm1, s - 1.0)
-    }
-
-    /// Argument tiers of the node loop (see `node_sums`): 0 = node angles ≤ 1/4 and
-    /// expm1 arguments ≤ 1/8, 1 = arguments ≤ 0.34, 2 = arguments ≤ 0.68, 3 = anything.
-    const TIER_SMALL: u8 = 0;
-    const TIER_MID: u8 = 1;
-    /// Arguments ≤ 0.68: expm1(x) = e·(e + 2), e = expm1(x/2) by the MID polynomial.
-    const TIER_WIDE: u8 = 2;
-    const TIER_ANY: u8 = 3;
-
-    /// `exp_m1` for the arguments of tier `T`.
-    #[inline(always)]
-    fn exp_m1_tier<const F: bool, const T: u8>(x: f64) -> f64 {
-        match T {
-            TIER_SMALL => x * horner::<F, 9>(x, &EXPM1_SMALL_MM),
-            TIER_MID => x * horner::<F, 12>(x, &EXPM1_MM),
-            TIER_WIDE => {
-                let h = 0.5 * x;
-                let e = h * horner::<F, 12>(h, &EXPM1_MM);
-                e * (e + 2.0)
-            }
-            _ => exp_m1::<F>(x),
-        }
-    }
-
-    /// `exp_m1` for |x| ≤ 1/64: Σ x^k/k!, k ≤ 7 (truncation below 6e-18).
-    #[inline(always)]
-    fn exp_m1_tiny<const F: bool>(x: f64) -> f64 {
-        x * horner::<F, 7>(x, &EXPM1_7)
-    }
-
-    /// `sin_vers` for the node angles of tier `T`.
-    #[inline(always)]
-    fn sin_vers_tier<const F: bool, const T: u8>(r: f64) -> (f64, f64) {
-        if T == TIER_SMALL {
-            let z = r * r;
-            (r * horner::<F, 6>(z, &SIN6), z * horner::<F, 6>(z, &VERS6))
-        } else {
-            sin_vers::<F>(r)
-        }
-    }
-
-    /// ln x for finite x > 0 (normal or subnormal).
-    #[inline(always)]
-    fn ln<const F: bool>(x: f64) -> f64 {
-        let sub = x < f64::MIN_POSITIVE;
-        let x = if sub { x * 18014398509481984.0 } else { x }; // 2^54
-        let k_off = if sub { 54.0 } else { 0.0 };
-        // Split x = 2^k·m with m in [√½, √2).
-        const SQRT_HALF: u64 = 0x3FE6_A09E_667F_3BCD;
-        let bits = x.to_bits();
-        let kb = bits.wrapping_sub(SQRT_HALF).wrapping_add(1024 << 52) >> 52; // k + 1024
-        let m = f64::from_bits(bits.wrapping_sub(kb << 52).wrapping_add(1024 << 52));
-        let kf = f64::from_bits(0x4330_0000_0000_0000 | kb) - (4503599627370496.0 + 1024.0) - k_off;
-        let f = m - 1.0;
-        let s = f / (2.0 + f);
-        let lm = s * horner::<F, 8>(s * s, &ATANH_MM);
-        mad::<F>(kf, LN2_HI, mad::<F>(kf, LN2_LO, lm))
-    }
-
-    const PIO2_1: f64 = 1.570_796_326_734_125_6;
-    const PIO2_2: f64 = 6.077_100_506_303_966e-11;
-    const PIO2_3: f64 = 2.022_266_248_711_166_5e-21;
-
-    /// (sin x, cos x) for |x| ≤ 1e5 (Cody–Waite reduction by π/2 in three parts).
-    #[inline(always)]
-    fn sin_cos<const F: bool>(x: f64) -> (f64, f64) {
-        let t = mad::<F>(x, std::f64::consts::FRAC_2_PI, MAGIC);
-        let q = t - MAGIC;
-        let r = mad::<F>(-q, PIO2_1, x);
-        let r = mad::<F>(-q, PIO2_2, r);
-        let r = mad::<F>(-q, PIO2_3, r);
-        let (sr, vr) = sin_vers::<F>(r);
-        let cr = 1.0 - vr;
-        // Quadrant q mod 4 from the low bits of t; selects and sign flips by bit masks
-        // (branch-free, so that four angles go through one vector pass).
-        let q = t.to_bits();
-        let swap = 0u64.wrapping_sub(q & 1);
-        let (srb, crb) = (sr.to_bits(), cr.to_bits());
-        let s = (crb & swap) | (srb & !swap);
-        let c = (srb & swap) | (crb & !swap);
-        let s = s ^ ((q & 2) << 62);
-        let c = c ^ ((q.wrapping_add(1) & 2) << 62);
-        (f64::from_bits(s), f64::from_bits(c))
     }
 
     /// The per-evaluation scalars of the node loop.
@@ -1210,27 +926,6 @@ mod fast {
             shear_part::<F, L, T>(p, &u[bi], &w[bi], &cur, &mut acc);
         }
         acc.map(|a| a.iter().sum::<f64>())
-    }
-
-    /// sin and cos of four angles at once.
-    #[inline(always)]
-    fn sin_cos4<const F: bool>(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
-        let mut s = [0.0; 4];
-        let mut c = [0.0; 4];
-        for l in 0..4 {
-            (s[l], c[l]) = sin_cos::<F>(x[l]);
-        }
-        (s, c)
-    }
-
-    /// Lane-wise quotients (one vector division).
-    #[inline(always)]
-    fn div4(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
-        let mut q = [0.0; 4];
-        for l in 0..4 {
-            q[l] = a[l] / b[l];
-        }
-        q
     }
 
     #[inline(always)]
@@ -1408,104 +1103,23 @@ mod fast {
         pub static TIERS: std::cell::Cell<[u64; 7]> = const { std::cell::Cell::new([0; 7]) };
     }
 
-    /// The AVX2+FMA copy (selected at run time).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    unsafe fn forces_avx2(m: &PaperModel, x: &[f64]) -> Option<(WheelForces<f64>, f64)> {
-        forces::<true>(m, x)
+    /// `forces` as a `simd::Kernel`, so that `simd::dispatch` runs its best copy.
+    struct Forces<'a> {
+        m: &'a PaperModel,
+        x: &'a [f64],
+    }
+
+    impl Kernel for Forces<'_> {
+        type Output = Option<(WheelForces<f64>, f64)>;
+        #[inline(always)]
+        fn run<const F: bool, const N: usize>(self) -> Self::Output {
+            forces::<F>(self.m, self.x)
+        }
     }
 
     /// Per-wheel forces and projection factor, or `None` where this path does not apply.
     pub fn wheel_forces(m: &PaperModel, x: &[f64]) -> Option<(WheelForces<f64>, f64)> {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
-                // SAFETY: the CPU supports AVX2 and FMA (checked just above).
-                return unsafe { forces_avx2(m, x) };
-            }
-        }
-        forces::<false>(m, x)
-    }
-
-    #[cfg(test)]
-    pub(super) mod kernels {
-        //! The kernels at both settings of `F`, for the tests.
-        pub fn exp(x: f64, fused: bool) -> f64 {
-            if fused {
-                super::exp::<true>(x)
-            } else {
-                super::exp::<false>(x)
-            }
-        }
-        pub fn ln(x: f64, fused: bool) -> f64 {
-            if fused {
-                super::ln::<true>(x)
-            } else {
-                super::ln::<false>(x)
-            }
-        }
-        pub fn exp_m1_small(x: f64, fused: bool) -> f64 {
-            use super::TIER_SMALL as S;
-            if fused {
-                super::exp_m1_tier::<true, S>(x)
-            } else {
-                super::exp_m1_tier::<false, S>(x)
-            }
-        }
-        pub fn exp_m1_tiny(x: f64, fused: bool) -> f64 {
-            if fused {
-                super::exp_m1_tiny::<true>(x)
-            } else {
-                super::exp_m1_tiny::<false>(x)
-            }
-        }
-        pub fn exp_m1_wide(x: f64, fused: bool) -> f64 {
-            use super::TIER_WIDE as T;
-            if fused {
-                super::exp_m1_tier::<true, T>(x)
-            } else {
-                super::exp_m1_tier::<false, T>(x)
-            }
-        }
-        pub fn exp_m1_mid(x: f64, fused: bool) -> f64 {
-            use super::TIER_MID as M;
-            if fused {
-                super::exp_m1_tier::<true, M>(x)
-            } else {
-                super::exp_m1_tier::<false, M>(x)
-            }
-        }
-        pub fn sin_vers_small(x: f64, fused: bool) -> (f64, f64) {
-            use super::TIER_SMALL as S;
-            if fused {
-                super::sin_vers_tier::<true, S>(x)
-            } else {
-                super::sin_vers_tier::<false, S>(x)
-            }
-        }
-        pub fn exp_m1(x: f64, fused: bool) -> f64 {
-            if fused {
-                super::exp_m1::<true>(x)
-            } else {
-                super::exp_m1::<false>(x)
-            }
-        }
-        pub fn sin_cos(x: f64, fused: bool) -> (f64, f64) {
-            if fused {
-                super::sin_cos::<true>(x)
-            } else {
-                super::sin_cos::<false>(x)
-            }
-        }
-        pub fn sin_vers(x: f64, fused: bool) -> (f64, f64) {
-            if fused {
-                super::sin_vers::<true>(x)
-            } else {
-                super::sin_vers::<false>(x)
-            }
-        }
+        simd::dispatch(Forces { m, x })
     }
 }
 
@@ -1877,118 +1491,6 @@ mod tests {
                     .zip(&x)
                     .all(|(s, &v)| s.domain.contains_relaxed(v));
                 assert_eq!(m.bounds.contains(&x), slow, "{} = {v:e}", spec.key);
-            }
-        }
-    }
-
-    #[test]
-    fn fast_kernels_are_accurate() {
-        use super::fast::kernels;
-        let rel = |a: f64, b: f64| {
-            if b == 0.0 {
-                a.abs()
-            } else {
-                ((a - b) / b).abs()
-            }
-        };
-        for fused in [false, true] {
-            let mut x = -708.0;
-            while x < 709.7 {
-                assert!(rel(kernels::exp(x, fused), x.exp()) < 4e-16, "exp({x})");
-                x += 0.0137;
-            }
-            let mut x = -40.0;
-            while x < 700.0 {
-                for y in [x, x * 1e-7, x * 1e-13] {
-                    assert!(
-                        rel(kernels::exp_m1(y, fused), y.exp_m1()) < 4e-16,
-                        "exp_m1({y})"
-                    );
-                }
-                x += 0.0137;
-            }
-            // the tiered kernels on their ranges
-            let mut y = -0.68;
-            while y <= 0.68 {
-                let e = y.exp_m1();
-                assert!(
-                    rel(kernels::exp_m1_wide(y, fused), e) < 5e-16,
-                    "exp_m1_wide({y})"
-                );
-                y += 0.000_41;
-            }
-            let mut y = -0.34;
-            while y <= 0.34 {
-                let e = y.exp_m1();
-                assert!(
-                    rel(kernels::exp_m1_mid(y, fused), e) < 4e-16,
-                    "exp_m1_mid({y})"
-                );
-                if y.abs() <= 1.0 / 64.0 {
-                    assert!(
-                        rel(kernels::exp_m1_tiny(y, fused), e) < 4e-16,
-                        "exp_m1_tiny({y})"
-                    );
-                }
-                if y.abs() <= 0.125 {
-                    assert!(
-                        rel(kernels::exp_m1_small(y, fused), e) < 4e-16,
-                        "exp_m1_small({y})"
-                    );
-                }
-                y += 0.000_37;
-            }
-            let mut r = 1e-9;
-            while r <= 0.25 {
-                let (s, v) = kernels::sin_vers_small(r, fused);
-                let vers = 2.0 * (0.5 * r).sin().powi(2);
-                assert!(
-                    rel(s, r.sin()) < 3e-16 && rel(v, vers) < 5e-16,
-                    "sin_vers_small({r})"
-                );
-                r *= 1.01;
-            }
-            assert_eq!(kernels::exp_m1(-800.0, fused), -1.0);
-            assert_eq!(kernels::exp_m1(0.0, fused), 0.0);
-            assert_eq!(kernels::exp(710.0, fused), f64::INFINITY);
-            assert_eq!(kernels::exp(-800.0, fused), 0.0);
-            assert!(kernels::exp(f64::NAN, fused).is_nan());
-            assert!(rel(kernels::exp(-740.0, fused), (-740.0f64).exp()) < 1e-3); // subnormal
-            for e in -1074..1024 {
-                for m in [1.0, 1.1, 1.3, 1.41, 1.42, 1.5, 1.9] {
-                    let x = m * 2f64.powi(e);
-                    if x.is_finite() && x > 0.0 {
-                        let (a, b) = (kernels::ln(x, fused), x.ln());
-                        assert!(
-                            (a - b).abs() <= 3e-16 * b.abs().max(1.0),
-                            "ln({x}): {a} vs {b}"
-                        );
-                    }
-                }
-            }
-            let mut x = -20.0;
-            while x < 20.0 {
-                let (s, c) = kernels::sin_cos(x, fused);
-                assert!(
-                    (s - x.sin()).abs() < 3e-16 && (c - x.cos()).abs() < 3e-16,
-                    "sin_cos({x})"
-                );
-                x += 0.00731;
-            }
-            // relative accuracy next to the zeros used by the model (cos near π/2)
-            for x in [1e-4, 1e-6, 1e-7, -1e-7].map(|d| std::f64::consts::FRAC_PI_2 - d) {
-                let (_, c) = kernels::sin_cos(x, fused);
-                assert!(rel(c, x.cos()) < 1e-15, "cos({x})");
-            }
-            let mut r = 1e-9;
-            while r <= FRAC_PI_4 {
-                let (s, v) = kernels::sin_vers(r, fused);
-                let vers = 2.0 * (0.5 * r).sin().powi(2);
-                assert!(
-                    rel(s, r.sin()) < 3e-16 && rel(v, vers) < 5e-16,
-                    "sin_vers({r})"
-                );
-                r *= 1.01;
             }
         }
     }
