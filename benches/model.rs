@@ -29,6 +29,7 @@ use grouser::model::Model;
 use grouser::model::paper::{
     DEFAULT_NODES, PaperModel, PaperOptions, REFERENCE, check_points, out,
 };
+use grouser::model::simd::{self, Level};
 use grouser::params::paper::idx;
 use std::hint::black_box;
 
@@ -184,9 +185,41 @@ fn bench_eq17(c: &mut Criterion) {
     g.finish();
 }
 
+/// CPU time of the calling thread, in seconds (`CLOCK_THREAD_CPUTIME_ID`): on a shared
+/// machine it does not count the time other processes hold the core.
+fn thread_cpu() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid timespec for the call to write.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    assert_eq!(rc, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID) failed");
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+}
+
+/// `n` divided by the best wall time and by the best thread CPU time of `reps` runs of `f`,
+/// formatted as "W M/s (cpu C M/s)".
+fn rate(reps: usize, n: u64, mut f: impl FnMut()) -> String {
+    let (mut wall, mut cpu) = (f64::INFINITY, f64::INFINITY);
+    for _ in 0..reps {
+        let (t, c) = (std::time::Instant::now(), thread_cpu());
+        f();
+        cpu = cpu.min(thread_cpu() - c);
+        wall = wall.min(t.elapsed().as_secs_f64());
+    }
+    format!(
+        "{:.3} M/s (cpu {:.3} M/s)",
+        n as f64 / wall / 1e6,
+        n as f64 / cpu / 1e6
+    )
+}
+
 /// Evaluations per second, best of `reps` runs of `n` evaluations of the batch points: less
-/// sensitive to other work on a shared machine than criterion's mean. Also reports the
-/// generic (AD-capable) path the same way.
+/// sensitive to other work on a shared machine than criterion's mean; the rate by thread
+/// CPU time beside it is less sensitive still. Reports the one-row path (`evaluate`), the
+/// generic (AD-capable) path, and the batch path (`evaluate_batch`) at every
+/// instruction-set level this CPU has.
 fn best_rates(reps: usize, n: u64) {
     let nodes: usize = std::env::var("GROUSER_BENCH_NODES")
         .ok()
@@ -196,10 +229,8 @@ fn best_rates(reps: usize, n: u64) {
         let m = PaperModel::new(PaperOptions { nodes, ..opts });
         let mut x = REFERENCE.to_vec();
         let mut o = vec![0.0; 14];
-        let mut rate = |generic: bool| {
-            let mut best = f64::INFINITY;
-            for _ in 0..reps {
-                let t = std::time::Instant::now();
+        let mut one = |generic: bool| {
+            rate(reps, n, || {
                 for i in 0..n {
                     batch_point(&mut x, i);
                     if generic {
@@ -209,16 +240,39 @@ fn best_rates(reps: usize, n: u64) {
                     }
                     black_box(o[out::P]);
                 }
-                best = best.min(t.elapsed().as_secs_f64());
-            }
-            n as f64 / best
+            })
         };
-        let (fast, generic) = (rate(false), rate(true));
+        let (fast, generic) = (one(false), one(true));
         println!(
-            "paper/best_rate/{name}: {:.3} M evaluations/s (fast path), {:.3} M/s (generic path); best of {reps} x {n}, {nodes} nodes",
-            fast / 1e6,
-            generic / 1e6
+            "paper/best_rate/{name}: fast path one row per call {fast}, generic path {generic}; best of {reps} x {n}, {nodes} nodes"
         );
+        // The batch path (one row per SIMD lane), in batches of `BATCH` rows as the runner
+        // passes them, at each instruction-set level this CPU has.
+        const BATCH: usize = 512;
+        let mut xs = vec![0.0; BATCH * 22];
+        let mut ys = vec![0.0; BATCH * 14];
+        let mut st = vec![Ok(()); BATCH];
+        for level in [Level::Avx512, Level::Avx2, Level::Baseline] {
+            if level > simd::level() {
+                continue;
+            }
+            let r = rate(reps, n, || {
+                let mut i = 0;
+                while i < n {
+                    for (r, row) in xs.chunks_exact_mut(22).enumerate() {
+                        row.copy_from_slice(&REFERENCE);
+                        batch_point(row, i + r as u64);
+                    }
+                    m.evaluate_batch_at(level, black_box(&xs), &mut ys, &mut st);
+                    assert!(st.iter().all(|s| s.is_ok()));
+                    black_box(ys[out::P]);
+                    i += BATCH as u64;
+                }
+            });
+            println!(
+                "paper/best_rate/{name}/batch/{level:?}: {r} (evaluate_batch, {BATCH} rows per call); best of {reps} x {n}, {nodes} nodes"
+            );
+        }
     }
 }
 

@@ -80,6 +80,35 @@ pub trait Model: Send + Sync {
     fn outputs(&self) -> &'static [OutputSpec];
     /// Evaluate at `x` (registry order) into `out` (output order).
     fn evaluate(&self, x: &[f64], out: &mut [f64]) -> Result<(), Invalid>;
+    /// Evaluate `status.len()` rows at once: row `i` of `xs` (row-major, `registry().len()`
+    /// values per row) into row `i` of `out` (row-major, `outputs().len()` values per row),
+    /// its result into `status[i]`; the outputs of a failed row are unspecified.
+    ///
+    /// Must give exactly what `evaluate` gives row by row (same bits, same errors), whatever
+    /// the batch size and boundaries; the default does exactly that. Models override it to
+    /// evaluate several rows side by side (`paper-2023`: one row per SIMD lane).
+    ///
+    /// Panics if the slice lengths do not match `status.len()` rows.
+    fn evaluate_batch(&self, xs: &[f64], out: &mut [f64], status: &mut [Result<(), Invalid>]) {
+        let (np, no) = (self.registry().len(), self.outputs().len());
+        let n = status.len();
+        assert!(
+            xs.len() == n * np && out.len() == n * no,
+            "{}: batch of {n} rows needs {} inputs and {} outputs, got {} and {}",
+            self.name(),
+            n * np,
+            n * no,
+            xs.len(),
+            out.len()
+        );
+        for ((x, y), s) in xs
+            .chunks_exact(np)
+            .zip(out.chunks_exact_mut(no))
+            .zip(status)
+        {
+            *s = self.evaluate(x, y);
+        }
+    }
     /// Exact derivatives of every output with respect to parameter `k`, by forward-mode
     /// automatic differentiation. `None` when the model has no AD path.
     fn derivative(&self, x: &[f64], k: usize, out: &mut [f64]) -> Option<Result<(), Invalid>> {

@@ -36,6 +36,7 @@
 //! this generic path (the one AD differentiates) to 1e-12 relative.
 
 use super::quadrature::CubicRule;
+use super::simd;
 use super::{Invalid, Model, OutputSpec, Smoothness, check_finite, seed_duals};
 use crate::params::Registry;
 use crate::params::paper::{REGISTRY, idx};
@@ -240,7 +241,7 @@ pub mod out {
 }
 
 /// The four per-wheel force components before projection and weighting.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 pub struct WheelForces<T> {
     pub normal: T,
     pub shear_x: T,
@@ -256,8 +257,6 @@ pub struct WheelForces<T> {
 pub struct PaperModel {
     pub options: PaperOptions,
     rule: CubicRule,
-    /// The same rule in lane blocks for the fast `f64` path (see `fast`).
-    blocks: fast::Blocks,
     /// The registry's per-parameter domains as closed intervals, for a quick check.
     bounds: fast::Bounds,
 }
@@ -265,12 +264,10 @@ pub struct PaperModel {
 impl PaperModel {
     pub fn new(options: PaperOptions) -> PaperModel {
         let rule = CubicRule::new(options.nodes.max(1));
-        let blocks = fast::Blocks::new(&rule);
         let bounds = fast::Bounds::new(&REGISTRY);
         PaperModel {
             options,
             rule,
-            blocks,
             bounds,
         }
     }
@@ -501,15 +498,17 @@ impl Model for PaperModel {
     }
 
     fn evaluate(&self, x: &[f64], out: &mut [f64]) -> Result<(), Invalid> {
-        self.check_domain(x)?;
-        self.outputs_f64(x, out, self.options.time)
+        fast::evaluate_one(self, x, out, self.options.time)
+    }
+
+    /// The fast path across evaluations (one per SIMD lane, see `fast`): bit-identical to
+    /// `evaluate` row by row.
+    fn evaluate_batch(&self, xs: &[f64], out: &mut [f64], status: &mut [Result<(), Invalid>]) {
+        fast::evaluate_rows(self, simd::level(), xs, out, status, self.options.time);
     }
 
     fn evaluate_at(&self, x: &[f64], t: f64, out: &mut [f64]) -> Option<Result<(), Invalid>> {
-        if let Err(e) = self.check_domain(x) {
-            return Some(Err(e));
-        }
-        Some(self.outputs_f64(x, out, t))
+        Some(fast::evaluate_one(self, x, out, t))
     }
 
     fn derivative(&self, x: &[f64], k: usize, out: &mut [f64]) -> Option<Result<(), Invalid>> {
@@ -595,27 +594,10 @@ impl Model for PaperModel {
 // ---------------------------------------------------------------------------------------
 
 impl PaperModel {
-    /// All outputs in `f64`: the fast path where it applies (see `fast`), else the generic
-    /// path. Any non-finite result is recomputed by the generic path, so that errors are
-    /// exactly the generic path's errors.
-    fn outputs_f64(&self, x: &[f64], out: &mut [f64], t: f64) -> Result<(), Invalid> {
-        match self.wheel_forces_fast(x) {
-            Some((wf, proj)) => {
-                self.combine(x, &wf, proj, out, t);
-                // v·0 is 0 for finite v and NaN otherwise: one branch-free pass.
-                if out.iter().fold(0.0, |a, &v| a + v * 0.0) == 0.0 {
-                    return Ok(());
-                }
-                self.outputs_generic(x, out, t);
-            }
-            None => self.outputs_generic(x, out, t),
-        }
-        check_finite(&OUTPUTS, out)
-    }
-
     /// Per-wheel forces and the projection factor by the fast path, or `None` where the
-    /// fast path does not apply (then the generic path must be used). Same equations as
-    /// `wheel_forces`, rearranged for accuracy and vector lanes (see `fast`).
+    /// fast path does not apply or `x` is outside the domain (then the generic path must be
+    /// used). Same equations as `wheel_forces`, rearranged for accuracy and vector lanes
+    /// (see `fast`); the same arithmetic as one lane of `evaluate_batch`.
     #[inline]
     pub fn wheel_forces_fast(&self, x: &[f64]) -> Option<(WheelForces<f64>, f64)> {
         fast::wheel_forces(self, x)
@@ -632,6 +614,18 @@ impl PaperModel {
         (wf, proj)
     }
 
+    /// `evaluate_batch` in the copy for instruction-set level `level` (or the best this CPU
+    /// has, if lower), for benchmarks comparing the levels on one machine.
+    pub fn evaluate_batch_at(
+        &self,
+        level: simd::Level,
+        xs: &[f64],
+        out: &mut [f64],
+        status: &mut [Result<(), Invalid>],
+    ) {
+        fast::evaluate_rows(self, level, xs, out, status, self.options.time);
+    }
+
     /// All outputs by the generic path only (no fast path), for tests and benchmarks.
     pub fn evaluate_generic(&self, x: &[f64], out: &mut [f64]) -> Result<(), Invalid> {
         self.check_domain(x)?;
@@ -640,488 +634,7 @@ impl PaperModel {
     }
 }
 
-/// The fast `f64` evaluation of Eqs. 3–15.
-///
-/// Same function and same arrangement as `PaperModel::wheel_forces` (see "Rounding" in
-/// the module docs), computed so that one evaluation needs few transcendental calls and
-/// its node loop runs in SIMD lanes:
-///
-/// * The nodes are processed in blocks of `W` = 4 lanes (10 nodes = 3 blocks). a = d1·u
-///   and b = d2·u are in [0, π/4] on this path, so sin and vers = 1 − cos come from
-///   polynomials without range reduction.
-/// * σ = k·base^n with k = (c·K_c + ρ·g·w_w·K_p)·(w_r/w_w)^n is computed as
-///   (c·K_c + ρ·g·w_w·K_p)·exp(n·ln(base·w_r/w_w)): one ln and one exp per node, none per
-///   evaluation.
-/// * The per-evaluation angles (θ_en, θ_ex, φ, β) go through one lane-parallel sin/cos,
-///   the divisions through two lane-parallel divisions; tan(φ/2 + π/4) =
-///   (1 + sin φ)/cos φ, sin θ_max = sin θ_en − (sin θ_en·vers d1 + cos θ_en·sin d1).
-/// * exp, expm1, ln and sin/vers are branch-free polynomial kernels (Cody–Waite
-///   reduction where needed; near-minimax or Taylor coefficients, each below 1.4e-17
-///   truncation; evaluated by Estrin's scheme because the node loop is latency-bound).
-///   An exact bound on the expm1 arguments |j/k_x| and |j_y/k_y| (see `forces`) selects
-///   the cheapest kernel that is accurate for every node of the evaluation (tiers).
-/// * The σ chains (sin/vers → ln → exp) of all blocks are issued before the shear parts,
-///   so that they overlap in the out-of-order window.
-/// * Written over `[f64; W]` lanes so that LLVM vectorises them; on x86-64 an AVX2+FMA
-///   copy is selected at run time by `simd::dispatch` (AVX-512 would need Rust 1.89 for
-///   its target feature; the crate supports 1.85).
-/// * The kernels themselves (exp, expm1, ln, sin/cos, versine, lane helpers) live in
-///   `model::simd`; this module keeps the paper's arrangement of them.
-///
-/// The path declines (returns `None`) where its kernels would not apply: a or b beyond
-/// π/4, w_r/w_w outside [1e-150, 1e150]; non-finite results are recomputed by the generic
-/// path. A test checks that it agrees with the generic path to 1e-12 relative over many
-/// points and that every tier is exercised.
-mod fast {
-    use super::{GrouserCount, PaperModel, Projection, ShearDisplacement, WheelForces};
-    use crate::model::simd::{
-        self, Kernel, TIER_ANY, TIER_MID, TIER_SMALL, TIER_WIDE, W, div4, exp, exp_m1_tier,
-        exp_m1_tiny, ln, mad, sin_cos4, sin_vers, sin_vers_tier,
-    };
-    use crate::params::paper::idx;
-    use crate::params::{Domain, Registry};
-    use std::f64::consts::{FRAC_PI_4, PI};
-
-    /// A quadrature rule in blocks of `W` lanes; padding lanes repeat node 0 with weight 0
-    /// (finite wherever a real node is, contributing exactly 0).
-    #[derive(Debug, Clone)]
-    pub struct Blocks {
-        pub u: Vec<[f64; W]>,
-        pub w: Vec<[f64; W]>,
-    }
-
-    impl Blocks {
-        pub fn new(rule: &crate::model::quadrature::CubicRule) -> Blocks {
-            let n = rule.u.len();
-            let nb = n.div_ceil(W);
-            let mut u = vec![[rule.u[0]; W]; nb];
-            let mut w = vec![[0.0; W]; nb];
-            for i in 0..n {
-                u[i / W][i % W] = rule.u[i];
-                w[i / W][i % W] = rule.w[i];
-            }
-            Blocks { u, w }
-        }
-    }
-
-    /// Each parameter's `Domain::contains_relaxed` as a closed interval [lo, hi] of
-    /// finite values (open ends moved by one ulp); NaN fails every comparison.
-    #[derive(Debug, Clone)]
-    pub struct Bounds {
-        lo: Vec<f64>,
-        hi: Vec<f64>,
-    }
-
-    fn next_up(x: f64) -> f64 {
-        if x.is_nan() || x == f64::INFINITY {
-            x
-        } else if x == 0.0 {
-            f64::from_bits(1)
-        } else if x > 0.0 {
-            f64::from_bits(x.to_bits() + 1)
-        } else {
-            f64::from_bits(x.to_bits() - 1)
-        }
-    }
-
-    fn next_down(x: f64) -> f64 {
-        -next_up(-x)
-    }
-
-    #[cfg(test)]
-    pub fn next_up_for_tests(x: f64) -> f64 {
-        next_up(x)
-    }
-
-    impl Bounds {
-        pub fn new(reg: &Registry) -> Bounds {
-            let (mut lo, mut hi) = (Vec::new(), Vec::new());
-            for spec in reg.specs {
-                let (l, h) = match spec.domain {
-                    Domain::Real => (f64::MIN, f64::MAX),
-                    Domain::Positive => (next_up(0.0), f64::MAX),
-                    Domain::NonNegative => (0.0, f64::MAX),
-                    Domain::Open(l, h) => (next_up(l), next_down(h)),
-                    Domain::ClosedOpen(l, h) => (l, next_down(h)),
-                    Domain::OpenClosed(l, h) => (next_up(l), h),
-                    Domain::IntegerAtLeast(l) => (l as f64, f64::MAX),
-                };
-                lo.push(l.max(f64::MIN));
-                hi.push(h.min(f64::MAX));
-            }
-            Bounds { lo, hi }
-        }
-
-        /// Whether every x[k] is within its interval (`x` shorter than the registry:
-        /// the missing entries count as inside, as with `zip`).
-        #[inline]
-        pub fn contains(&self, x: &[f64]) -> bool {
-            let mut ok = true;
-            for ((&v, &l), &h) in x.iter().zip(&self.lo).zip(&self.hi) {
-                ok &= (l <= v) & (v <= h);
-            }
-            ok
-        }
-    }
-
-    /// The per-evaluation scalars of the node loop.
-    #[derive(Clone, Copy)]
-    struct Pre {
-        d1: f64,
-        d2: f64,
-        sin_en: f64,
-        cos_en: f64,
-        sin_ex: f64,
-        cos_ex: f64,
-        /// θ_en − θ_ex and sin θ_en − sin θ_ex.
-        span: f64,
-        dsin: f64,
-        f: f64,
-        w_r: f64,
-        neg_inv_kx: f64,
-        /// −w_r·f_y·tan β/k_y: the lateral expm1 argument is κ·(θ_en − θ).
-        kappa: f64,
-        n: f64,
-        ratio: f64,
-        pressure: f64,
-        c: f64,
-        tan_phi: f64,
-    }
-
-    /// Lateral integrals: none (β = 0), or per node with expm1 of tier `T`, or per node with
-    /// the short series for |κ·(θ_en − θ)| ≤ 1/64 (small slip angles).
-    const LAT_NONE: u8 = 0;
-    const LAT_SAME: u8 = 1;
-    const LAT_TINY: u8 = 2;
-
-    /// Sums Σσw, Σ τ(1−e^{−j1/kx})w, Σ τ(1−e^{−j2/kx})w and the lateral pair
-    /// Σ τ(1−e^{−jy/ky})w, region 1 then 2.
-    /// σ of a block (with sin a and vers a, which the shear part reuses): the long
-    /// dependency chain sin/vers → ln → exp.
-    #[inline(always)]
-    fn sigma_part<const F: bool, const T: u8>(p: &Pre, ub: &[f64; W]) -> [[f64; W]; 3] {
-        let mut out = [[0.0f64; W]; 3];
-        for l in 0..W {
-            let a = p.d1 * ub[l];
-            let (sa, va) = sin_vers_tier::<F, T>(a);
-            // cos θ − cos θ_en at θ = θ_en − a
-            let base = mad::<F>(p.sin_en, sa, -(p.cos_en * va));
-            let pos = base > 0.0;
-            let lb = ln::<F>(if pos { base * p.ratio } else { 1.0 });
-            // computed unconditionally, then selected (keeps the lanes branch-free)
-            let sigma = p.pressure * exp::<F>(p.n * lb);
-            out[0][l] = if pos { sigma } else { 0.0 };
-            out[1][l] = sa;
-            out[2][l] = va;
-        }
-        out
-    }
-
-    /// `node_sums` for exactly `NB` blocks, as straight-line passes: all σ chains first
-    /// (independent of each other, so they overlap in the out-of-order window), then the
-    /// shear parts.
-    #[inline(always)]
-    fn node_sums_fixed<const F: bool, const L: u8, const T: u8, const NB: usize>(
-        p: &Pre,
-        ub: &[[f64; W]; NB],
-        wb: &[[f64; W]; NB],
-    ) -> [f64; 5] {
-        let mut s = [[[0.0f64; W]; 3]; NB];
-        for c in 0..NB {
-            s[c] = sigma_part::<F, T>(p, &ub[c]);
-        }
-        let mut acc = [[0.0f64; W]; 5];
-        for c in 0..NB {
-            shear_part::<F, L, T>(p, &ub[c], &wb[c], &s[c], &mut acc);
-        }
-        acc.map(|a| a.iter().sum::<f64>())
-    }
-
-    /// The shear part of a block: sin/vers of b, j1, j2, the expm1 and the accumulation.
-    #[inline(always)]
-    fn shear_part<const F: bool, const L: u8, const T: u8>(
-        p: &Pre,
-        ub: &[f64; W],
-        wb: &[f64; W],
-        s: &[[f64; W]; 3],
-        acc: &mut [[f64; W]; 5],
-    ) {
-        let [sigma, sa, va] = s;
-        for l in 0..W {
-            let (u, w) = (ub[l], wb[l]);
-            let (sa, va, sigma) = (sa[l], va[l], sigma[l]);
-            let a = p.d1 * u;
-            let b = p.d2 * u;
-            let (sb, vb) = sin_vers_tier::<F, T>(b);
-            let tau = mad::<F>(sigma, p.tan_phi, p.c); // Eq. 10
-            // j1 = w_r(a − f(sin θ_en − sin θ1)), j2 = w_r(θ_en − θ2 − f(sin θ_en − sin θ2))
-            let ds1 = mad::<F>(p.sin_en, va, p.cos_en * sa);
-            let j1 = p.w_r * mad::<F>(-p.f, ds1, a);
-            let ds2 = mad::<F>(p.sin_ex, vb, mad::<F>(-p.cos_ex, sb, p.dsin));
-            let back = p.span - b;
-            let j2 = p.w_r * mad::<F>(-p.f, ds2, back);
-            // τ·(1 − e^(−j/k)) = −τ·expm1(−j/k)
-            let e1 = exp_m1_tier::<F, T>(j1 * p.neg_inv_kx);
-            let e2 = exp_m1_tier::<F, T>(j2 * p.neg_inv_kx);
-            let tw = tau * w;
-            acc[0][l] = mad::<F>(sigma, w, acc[0][l]);
-            acc[1][l] = mad::<F>(-tw, e1, acc[1][l]);
-            acc[2][l] = mad::<F>(-tw, e2, acc[2][l]);
-            if L != LAT_NONE {
-                let (ey1, ey2) = if L == LAT_TINY {
-                    (
-                        exp_m1_tiny::<F>(p.kappa * a),
-                        exp_m1_tiny::<F>(p.kappa * back),
-                    )
-                } else {
-                    (
-                        exp_m1_tier::<F, T>(p.kappa * a),
-                        exp_m1_tier::<F, T>(p.kappa * back),
-                    )
-                };
-                acc[3][l] = mad::<F>(-tw, ey1, acc[3][l]);
-                acc[4][l] = mad::<F>(-tw, ey2, acc[4][l]);
-            }
-        }
-    }
-
-    #[inline(always)]
-    fn node_sums<const F: bool, const L: u8, const T: u8>(p: &Pre, blocks: &Blocks) -> [f64; 5] {
-        let (u, w) = (&blocks.u[..], &blocks.w[..]);
-        // The default 10 nodes are 3 blocks; other small counts get the same treatment.
-        match u.len() {
-            1 => {
-                return node_sums_fixed::<F, L, T, 1>(
-                    p,
-                    u.try_into().unwrap(),
-                    w.try_into().unwrap(),
-                );
-            }
-            2 => {
-                return node_sums_fixed::<F, L, T, 2>(
-                    p,
-                    u.try_into().unwrap(),
-                    w.try_into().unwrap(),
-                );
-            }
-            3 => {
-                return node_sums_fixed::<F, L, T, 3>(
-                    p,
-                    u.try_into().unwrap(),
-                    w.try_into().unwrap(),
-                );
-            }
-            _ => {}
-        }
-        let mut acc = [[0.0f64; W]; 5];
-        let nb = u.len();
-        // Software pipelining: block b + 1's σ chain is issued before block b's shear
-        // part, so that the two overlap in the out-of-order window.
-        let mut next = sigma_part::<F, T>(p, &u[0]);
-        for bi in 0..nb {
-            let cur = next;
-            if bi + 1 < nb {
-                next = sigma_part::<F, T>(p, &u[bi + 1]);
-            }
-            shear_part::<F, L, T>(p, &u[bi], &w[bi], &cur, &mut acc);
-        }
-        acc.map(|a| a.iter().sum::<f64>())
-    }
-
-    #[inline(always)]
-    fn forces<const F: bool>(m: &PaperModel, x: &[f64]) -> Option<(WheelForces<f64>, f64)> {
-        let o = &m.options;
-        let (w_w, h_g, w_r, n_g) = (x[idx::W_W], x[idx::H_G], x[idx::W_R], x[idx::N_G]);
-        let (t_en, k_x, a1, phi) = (x[idx::THETA_EN], x[idx::K_X], x[idx::A1], x[idx::PHI]);
-        let (t_ex, s, a2, g) = (x[idx::THETA_EX], x[idx::S], x[idx::A2], x[idx::G]);
-        let (q, c, rho, k_p) = (x[idx::Q], x[idx::C], x[idx::RHO], x[idx::K_P]);
-        let (k_c, beta, k_y) = (x[idx::K_C], x[idx::BETA], x[idx::K_Y]);
-        let (n0, n1) = (x[idx::N0], x[idx::N1]);
-
-        let n = n0 + n1 * s.abs(); // Eq. 5
-        let t_max = (a1 + a2 * s) * t_en; // Eq. 7
-        let d1 = t_en - t_max;
-        let d2 = t_max - t_ex;
-        let lateral = beta != 0.0;
-        // 1/k_x, 1/k_y, w_r/w_w and 1/(1 + s) in one division
-        let [inv_kx, inv_ky, ratio, inv_1ps] = div4([1.0, 1.0, w_r, 1.0], [k_x, k_y, w_w, 1.0 + s]);
-        let ok = d1 > 0.0
-            && d1 <= FRAC_PI_4
-            && d2 > 0.0
-            && d2 <= FRAC_PI_4
-            && (1e-150..=1e150).contains(&ratio);
-        if !ok {
-            return None;
-        }
-        let (sn, cs) = sin_cos4::<F>([t_en, t_ex, phi, beta]);
-        let (sin_en, cos_en, sin_ex, cos_ex) = (sn[0], cs[0], sn[1], cs[1]);
-        let (sin_phi, cos_phi) = (sn[2], cs[2]);
-        // tan φ, tan(φ/2 + π/4) = (1 + sin φ)/cos φ, tan β in one division
-        let [tan_phi, kp, tan_beta, _] = div4(
-            [sin_phi, 1.0 + sin_phi, sn[3], 1.0],
-            [cos_phi, cos_phi, cs[3], 1.0],
-        );
-        let f = match (o.shear_displacement, s >= 0.0) {
-            (ShearDisplacement::Printed, true) => 1.0 - s,
-            (ShearDisplacement::Printed, false) => inv_1ps,
-            (ShearDisplacement::SlipFactor, _) => s,
-        };
-        let fy = if s >= 0.0 { 1.0 - s } else { inv_1ps };
-        let span = t_en - t_ex;
-        let kappa = if lateral {
-            -(w_r * fy * tan_beta) * inv_ky
-        } else {
-            0.0
-        };
-        let pre = Pre {
-            d1,
-            d2,
-            sin_en,
-            cos_en,
-            sin_ex,
-            cos_ex,
-            span,
-            dsin: sin_en - sin_ex,
-            f,
-            w_r,
-            neg_inv_kx: -inv_kx,
-            kappa,
-            n,
-            ratio,
-            pressure: c * k_c + rho * g * w_w * k_p,
-            c,
-            tan_phi,
-        };
-        // Bound the expm1 arguments |j/k_x| and |j_y/k_y| to pick the cheapest accurate
-        // kernels. Both regions have j = w_r·L·(1 − f·c̄) with L ≤ θ_en − θ_ex the angle
-        // from θ to θ_en and c̄ the mean of cos over [θ, θ_en] ⊂ [θ_ex, θ_en], so
-        // |j| ≤ w_r·(θ_en − θ_ex)·max(|1 − f·c_min|, |1 − f·c_max|); |j_y/k_y| ≤ |κ|·(θ_en − θ_ex).
-        let c_min = cos_en.min(cos_ex);
-        let c_max = if t_ex <= 0.0 && t_en >= 0.0 {
-            1.0
-        } else {
-            cos_en.max(cos_ex)
-        };
-        let g_max = (1.0 - f * c_min).abs().max((1.0 - f * c_max).abs());
-        let arg_x = w_r * span * g_max * inv_kx.abs();
-        let arg_y = (kappa * span).abs();
-        // 1 % margin for the rounding of the bounds themselves.
-        let arg = 1.01 * arg_x;
-        let small = arg <= 0.125 && d1.max(d2) <= 0.25;
-        let mid = arg <= 0.34;
-        let wide = arg <= 0.68;
-        let lat = if !lateral {
-            LAT_NONE
-        } else if 1.01 * arg_y <= 1.0 / 64.0 {
-            LAT_TINY
-        } else {
-            LAT_SAME
-        };
-        // The lateral arguments set the tier when they use it.
-        let (small, mid, wide) = if lat == LAT_SAME {
-            let y = 1.01 * arg_y;
-            (small && y <= 0.125, mid && y <= 0.34, wide && y <= 0.68)
-        } else {
-            (small, mid, wide)
-        };
-        let tier = if small {
-            TIER_SMALL
-        } else if mid {
-            TIER_MID
-        } else if wide {
-            TIER_WIDE
-        } else {
-            TIER_ANY
-        };
-        #[cfg(test)]
-        TIERS.with(|t| {
-            let mut c = t.get();
-            c[usize::from(tier)] += 1;
-            c[4 + usize::from(lat)] += 1;
-            t.set(c);
-        });
-        let b = &m.blocks;
-        let sums = match (lat, tier) {
-            (LAT_NONE, TIER_SMALL) => node_sums::<F, LAT_NONE, TIER_SMALL>(&pre, b),
-            (LAT_NONE, TIER_MID) => node_sums::<F, LAT_NONE, TIER_MID>(&pre, b),
-            (LAT_NONE, TIER_WIDE) => node_sums::<F, LAT_NONE, TIER_WIDE>(&pre, b),
-            (LAT_NONE, _) => node_sums::<F, LAT_NONE, TIER_ANY>(&pre, b),
-            (LAT_TINY, TIER_SMALL) => node_sums::<F, LAT_TINY, TIER_SMALL>(&pre, b),
-            (LAT_TINY, TIER_MID) => node_sums::<F, LAT_TINY, TIER_MID>(&pre, b),
-            (LAT_TINY, TIER_WIDE) => node_sums::<F, LAT_TINY, TIER_WIDE>(&pre, b),
-            (LAT_TINY, _) => node_sums::<F, LAT_TINY, TIER_ANY>(&pre, b),
-            (_, TIER_SMALL) => node_sums::<F, LAT_SAME, TIER_SMALL>(&pre, b),
-            (_, TIER_MID) => node_sums::<F, LAT_SAME, TIER_MID>(&pre, b),
-            (_, TIER_WIDE) => node_sums::<F, LAT_SAME, TIER_WIDE>(&pre, b),
-            (_, _) => node_sums::<F, LAT_SAME, TIER_ANY>(&pre, b),
-        };
-        let area = w_w * w_r;
-        let normal = area * (d1 + d2) * sums[0];
-        let shear_x = area * (d1 * sums[1] + d2 * sums[2]);
-        let shear_y = area * (d1 * sums[3] + d2 * sums[4]);
-
-        // Eqs. 13–15 as in `wheel_forces`.
-        let kp2 = kp * kp;
-        let half_cos_bg = if o.grouser_angle == 0.0 {
-            0.5
-        } else {
-            0.5 * o.grouser_angle.cos()
-        };
-        let mut per = rho * g * h_g * h_g * kp2 * half_cos_bg + q * h_g * kp2;
-        if o.grouser_cohesion {
-            per += c * h_g * kp * 2.0;
-        }
-        let contact = (t_en.abs() + t_ex.abs()) * n_g / (2.0 * PI);
-        let chi = match o.grouser_count {
-            GrouserCount::Ceil => contact.ceil(),
-            GrouserCount::Fractional => contact,
-        };
-        let proj = match o.projection {
-            Projection::None => 1.0,
-            // sin θ_max = sin(θ_en − d1) = sin θ_en − (sin θ_en·vers d1 + cos θ_en·sin d1)
-            Projection::SinThetaMax => {
-                let (s1, v1) = sin_vers::<F>(d1);
-                sin_en - mad::<F>(sin_en, v1, cos_en * s1)
-            }
-        };
-        let wf = WheelForces {
-            normal,
-            shear_x,
-            shear_y,
-            grouser: w_w * per * chi,
-            theta_max: t_max,
-            n,
-            chi,
-        };
-        Some((wf, proj))
-    }
-
-    #[cfg(test)]
-    thread_local! {
-        /// How often each argument tier (0–3) and lateral mode (4–6: none, same tier, tiny)
-        /// ran (tests only).
-        pub static TIERS: std::cell::Cell<[u64; 7]> = const { std::cell::Cell::new([0; 7]) };
-    }
-
-    /// `forces` as a `simd::Kernel`, so that `simd::dispatch` runs its best copy.
-    struct Forces<'a> {
-        m: &'a PaperModel,
-        x: &'a [f64],
-    }
-
-    impl Kernel for Forces<'_> {
-        type Output = Option<(WheelForces<f64>, f64)>;
-        #[inline(always)]
-        fn run<const F: bool, const N: usize>(self) -> Self::Output {
-            forces::<F>(self.m, self.x)
-        }
-    }
-
-    /// Per-wheel forces and projection factor, or `None` where this path does not apply.
-    pub fn wheel_forces(m: &PaperModel, x: &[f64]) -> Option<(WheelForces<f64>, f64)> {
-        simd::dispatch(Forces { m, x })
-    }
-}
+mod fast;
 
 /// The paper's reference point and nine points spread over the domain (a large entry
 /// angle, low and high sinkage exponents, high and braking slips, a small a1, a deeper exit
@@ -1329,9 +842,10 @@ mod tests {
 
     #[test]
     fn fast_path_agrees_with_generic_path() {
-        // The fast f64 path and the generic path (the one AD differentiates) compute the
-        // same function: every force, θ_max, n, χ and the projection to 1e-12 relative, and
-        // p, v, F_x to 1e-12 relative to the size of their terms (they are differences).
+        // The fast f64 path (per row and batched) and the generic path (the one AD
+        // differentiates) compute the same function: every force, θ_max, n, χ and the
+        // projection to 1e-12 relative, and p, v, F_x to 1e-12 relative to the size of
+        // their terms (they are differences).
         // A shear force that nearly cancels (|F_τ| < 1e-3·(|F_n| + |F_g|), e.g. s ≈ 0
         // under the printed Eq. 11, where j is second-order small and changes sign) has a
         // rounding error far above 1e-12 of itself in either path; it is compared at 1e-12
@@ -1367,9 +881,14 @@ mod tests {
         for opts in variants {
             let m = PaperModel::new(opts.clone());
             let mut fast_used = 0;
-            super::fast::TIERS.with(|t| t.set([0; 7]));
             let (mut of, mut og) = (vec![0.0; OUTPUTS.len()], vec![0.0; OUTPUTS.len()]);
-            for x in &pts {
+            // The batch path over all points at once: bit-identical to `evaluate` per row.
+            let no = OUTPUTS.len();
+            let flat: Vec<f64> = pts.concat();
+            let mut ob = vec![0.0; pts.len() * no];
+            let mut sb = vec![Ok(()); pts.len()];
+            m.evaluate_batch(&flat, &mut ob, &mut sb);
+            for (i, x) in pts.iter().enumerate() {
                 let (g, gp) = m.wheel_forces_generic(x);
                 let fast = m.wheel_forces_fast(x);
                 // θ_en − θ_ex = d1 + d2: within π/4 the fast path must apply.
@@ -1399,6 +918,15 @@ mod tests {
                 }
                 let rf = m.evaluate(x, &mut of);
                 let rg = m.evaluate_generic(x, &mut og);
+                assert_eq!(rf, sb[i], "batch vs row at {x:?}");
+                if rf.is_ok() {
+                    let same = of.iter().zip(&ob[i * no..(i + 1) * no]);
+                    assert!(
+                        same.clone().all(|(a, b)| a.to_bits() == b.to_bits()),
+                        "batch vs row at {x:?}: {:?}",
+                        same.collect::<Vec<_>>()
+                    );
+                }
                 assert_eq!(rf.is_ok(), rg.is_ok(), "{rf:?} vs {rg:?} at {x:?}");
                 if let (Err(a), Err(b)) = (&rf, &rg) {
                     assert_eq!(a, b);
@@ -1433,12 +961,92 @@ mod tests {
                 pts.len()
             );
         }
-        let tiers = super::fast::TIERS.with(|t| t.get());
-        assert!(
-            tiers.iter().all(|&c| c >= 500),
-            "argument tiers used {tiers:?}"
-        );
-        eprintln!("fast vs generic: worst relative difference {worst:e}, tiers {tiers:?}");
+        eprintln!("fast vs generic: worst relative difference {worst:e}");
+    }
+
+    #[test]
+    fn batch_lanes_are_independent() {
+        // Each lane's arithmetic depends on its own row only: any lane count (1, 4, 8, 16),
+        // batch boundary and mix of valid, invalid and fallback rows gives the bits of
+        // `evaluate` per row, fused or not.
+        let mut pts = spread(3_000);
+        // Rows outside the domain, with a β ≠ 0 neighbour in the same lane group.
+        let bad: [(usize, f64); 6] = [
+            (idx::M, 0.0),
+            (idx::THETA_EX, 1.5),
+            (idx::S, 1.0),
+            (idx::A1, 2.0),
+            (idx::K_X, f64::NAN),
+            (idx::W_W, -0.1),
+        ];
+        for (j, &(k, v)) in bad.iter().enumerate() {
+            let mut x = pts[7 * j].clone();
+            x[k] = v;
+            pts.insert(7 * j + 3, x);
+        }
+        // A row where the fast path declines (θ_en − θ_ex > π/4) and one with β = 0.
+        let mut x = REFERENCE.to_vec();
+        x[idx::THETA_EN] = 1.2;
+        x[idx::THETA_EX] = -0.5;
+        pts.insert(11, x);
+        let mut x = REFERENCE.to_vec();
+        x[idx::BETA] = 0.0;
+        pts.insert(12, x);
+        let no = OUTPUTS.len();
+        let flat: Vec<f64> = pts.concat();
+        for opts in [PaperOptions::literal(), PaperOptions::best_supported()] {
+            let m = PaperModel::new(opts);
+            for fused in [false, true] {
+                let mut want = vec![0.0; pts.len() * no];
+                let mut want_s = vec![Ok(()); pts.len()];
+                super::fast::evaluate_rows_with::<1>(&m, &flat, &mut want, &mut want_s, fused);
+                let errors = want_s.iter().filter(|s| s.is_err()).count();
+                assert!(errors >= bad.len(), "{errors} failed rows");
+                let check = |got: &[f64], got_s: &[Result<(), Invalid>], what: &str| {
+                    for i in 0..pts.len() {
+                        // Debug form: a NaN in an error compares unequal to itself.
+                        let (a, b) = (format!("{:?}", got_s[i]), format!("{:?}", want_s[i]));
+                        assert_eq!(a, b, "{what}: row {i}");
+                        if want_s[i].is_ok() {
+                            let (a, b) = (&got[i * no..][..no], &want[i * no..][..no]);
+                            assert!(
+                                a.iter().zip(b).all(|(a, b)| a.to_bits() == b.to_bits()),
+                                "{what}: row {i}: {a:?} vs {b:?}"
+                            );
+                        }
+                    }
+                };
+                let mut got = vec![0.0; pts.len() * no];
+                let mut got_s = vec![Ok(()); pts.len()];
+                super::fast::evaluate_rows_with::<4>(&m, &flat, &mut got, &mut got_s, fused);
+                check(&got, &got_s, "N = 4");
+                super::fast::evaluate_rows_with::<8>(&m, &flat, &mut got, &mut got_s, fused);
+                check(&got, &got_s, "N = 8");
+                super::fast::evaluate_rows_with::<16>(&m, &flat, &mut got, &mut got_s, fused);
+                check(&got, &got_s, "N = 16");
+                // Batches that start mid-group, through the dispatched path.
+                if fused == crate::model::simd::fuses() {
+                    for start in [0usize, 1, 5, 13] {
+                        let rows = pts.len() - start;
+                        let mut got = vec![0.0; rows * no];
+                        let mut got_s = vec![Ok(()); rows];
+                        m.evaluate_batch(&flat[start * super::fast::NP..], &mut got, &mut got_s);
+                        let mut w = want[start * no..].to_vec();
+                        let ws = want_s[start..].to_vec();
+                        for (i, s) in ws.iter().enumerate() {
+                            if s.is_err() {
+                                w[i * no..][..no].copy_from_slice(&got[i * no..][..no]);
+                            }
+                        }
+                        assert_eq!(format!("{got_s:?}"), format!("{ws:?}"), "start {start}");
+                        assert!(
+                            got.iter().zip(&w).all(|(a, b)| a.to_bits() == b.to_bits()),
+                            "start {start}"
+                        );
+                    }
+                }
+            }
+        }
     }
 
     #[test]

@@ -57,7 +57,7 @@
 //! | kernel | valid for | notes |
 //! |---|---|---|
 //! | [`exp`] | any x | NaN propagates; overflow +inf, underflow subnormal/0 |
-//! | [`exp_m1`] | any x | accurate near 0 |
+//! | [`exp_m1`] | any x | accurate near 0; +inf from x > 709.43 (true overflow 709.78) |
 //! | [`exp_m1_tier`] | \|x\| ≤ 1/8, 0.34, 0.68 or any (`TIER_*`) | shorter polynomials for bounded arguments |
 //! | [`exp_m1_tiny`] | \|x\| ≤ 1/64 | 7-term series |
 //! | [`ln`] | finite x > 0 (normal or subnormal) | |
@@ -74,7 +74,7 @@ pub trait Kernel {
     type Output;
     /// The kernel's body. `F`: whether [`mad`] may fuse (true only in the FMA copies).
     /// `N`: the number of `f64` lanes a kernel that vectorises across independent items
-    /// should use in this copy (4 in the AVX2+FMA copy and in the baseline copy). A kernel
+    /// should use in this copy (8 with AVX-512, 4 with AVX2+FMA and in the baseline). A kernel
     /// whose results must not depend on the CPU beyond `F` must not let `N` change its
     /// arithmetic per lane. Must be `#[inline(always)]`.
     fn run<const F: bool, const N: usize>(self) -> Self::Output;
@@ -83,23 +83,70 @@ pub trait Kernel {
 /// The AVX2+FMA copy of `k` (selected at run time).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn run_avx2<K: Kernel>(k: K) -> K::Output {
+fn run_avx2<K: Kernel>(k: K) -> K::Output {
     k.run::<true, 4>()
 }
 
-/// Runs `k` in the best copy this CPU supports: AVX2+FMA on x86-64 CPUs that have both
-/// (detected at run time, cached by `std`), else the baseline copy (`F = false`).
+/// The AVX-512 copy of `k` (x86-64-v4: F, VL, DQ, BW; selected at run time).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx512bw,avx2,fma")]
+fn run_avx512<K: Kernel>(k: K) -> K::Output {
+    k.run::<true, 8>()
+}
+
+/// An instruction-set level with a copy of every kernel, lowest first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Level {
+    /// The compilation target's baseline (SSE2 on x86-64): `F = false`, `N = 4`.
+    Baseline,
+    /// AVX2 and FMA: `F = true`, `N = 4`.
+    Avx2,
+    /// AVX-512 (F, VL, DQ, BW) with FMA: `F = true`, `N = 8`.
+    Avx512,
+}
+
+/// The best level this CPU supports (detected once by `std`, then a cached load).
 #[inline]
-pub fn dispatch<K: Kernel>(k: K) -> K::Output {
+pub fn level() -> Level {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
-            // SAFETY: the CPU supports AVX2 and FMA (checked just above).
-            return unsafe { run_avx2(k) };
+        use std::arch::is_x86_feature_detected as has;
+        if has!("avx2") && has!("fma") {
+            if has!("avx512f") && has!("avx512vl") && has!("avx512dq") && has!("avx512bw") {
+                return Level::Avx512;
+            }
+            return Level::Avx2;
         }
     }
-    k.run::<false, 4>()
+    Level::Baseline
+}
+
+/// Whether [`dispatch`] runs the fused (`F = true`) copies on this CPU.
+pub fn fuses() -> bool {
+    level() != Level::Baseline
+}
+
+/// Runs `k` in the best copy this CPU supports ([`level`]): AVX-512 (`N = 8`) or AVX2
+/// (`N = 4`), both with FMA, on x86-64 CPUs that have them, else the baseline copy
+/// (`F = false`, `N = 4`).
+#[inline]
+pub fn dispatch<K: Kernel>(k: K) -> K::Output {
+    dispatch_at(level(), k)
+}
+
+/// Runs `k` in the copy for `want`, or for [`level`] where this CPU does not support
+/// `want` (for benchmarks comparing the levels on one machine).
+#[inline]
+pub fn dispatch_at<K: Kernel>(want: Level, k: K) -> K::Output {
+    match want.min(level()) {
+        // SAFETY: `level` checked that the CPU has every feature the copy is compiled for.
+        #[cfg(target_arch = "x86_64")]
+        Level::Avx512 => unsafe { run_avx512(k) },
+        // SAFETY: as above.
+        #[cfg(target_arch = "x86_64")]
+        Level::Avx2 => unsafe { run_avx2(k) },
+        _ => k.run::<false, 4>(),
+    }
 }
 
 /// `a·b + c`, fused where the target has FMA (`F = true` only inside the FMA copy).
@@ -114,7 +161,7 @@ pub fn mad<const F: bool>(a: f64, b: f64, c: f64) -> f64 {
 /// matters where a loop is latency-bound (as the node-vectorised paths are).
 #[inline(always)]
 pub fn horner<const F: bool, const K: usize>(z: f64, c: &[f64; K]) -> f64 {
-    const { assert!(K >= 1 && K <= 18) };
+    const { assert!(K >= 1 && K <= 34) };
     if K <= 3 {
         let mut p = c[K - 1];
         let mut i = K - 1;
@@ -124,7 +171,7 @@ pub fn horner<const F: bool, const K: usize>(z: f64, c: &[f64; K]) -> f64 {
         }
         return p;
     }
-    let mut t = [0.0f64; 16];
+    let mut t = [0.0f64; 32];
     t[..K - 2].copy_from_slice(&c[2..]);
     let mut n = K - 2;
     let mut p = z;
@@ -195,24 +242,22 @@ const VERS_MM: [f64; 7] = [
 /// Taylor series of sin r/r and vers r/r² in z = r² for |r| ≤ 1/4 (truncation < 1e-17).
 const SIN6: [f64; 6] = inv_factorials::<6>(1, 2, true);
 const VERS6: [f64; 6] = inv_factorials::<6>(2, 2, true);
-/// e^r, |r| ≤ ln2/2 (error 4.5e-19).
-const EXP_MM: [f64; 13] = [
+/// (e^r − 1)/r, |r| ≤ ln2/2, 11 coefficients (error 2.4e-17): the reduced argument of
+/// `exp` and `exp_m1`.
+const EXPM1_11: [f64; 11] = [
     1.0,
-    1.0,
-    0.5,
-    0.16666666666666702,
-    0.04166666666666669,
-    0.008333333333309528,
-    0.001388888888887189,
-    0.00019841269909217103,
-    2.4801587350110797e-05,
-    2.7557224958392247e-06,
-    2.7557251904174645e-07,
-    2.511486952878343e-08,
-    2.0921579965040036e-09,
+    0.5000000000000006,
+    0.1666666666666667,
+    0.04166666666657314,
+    0.008333333333326141,
+    0.0013888888932488599,
+    0.00019841269874800493,
+    2.4801504346997686e-05,
+    2.7557255425746435e-06,
+    2.7626357241447223e-07,
+    2.510520637395701e-08,
 ];
-/// (e^x − 1)/x, |x| ≤ ln2/2 (error 1.8e-18): the reduced argument of `exp_m1` and
-/// tier MID without reduction.
+/// (e^x − 1)/x, |x| ≤ ln2/2 (error 1.8e-18): tiers MID and WIDE without reduction.
 const EXPM1_MM: [f64; 12] = [
     1.0,
     0.5,
@@ -241,17 +286,33 @@ const EXPM1_SMALL_MM: [f64; 9] = [
 ];
 /// (e^x − 1)/x = Σ x^k/(k+1)!, k ≤ 6, |x| ≤ 1/64 (truncation < 6e-18): lateral tier.
 const EXPM1_7: [f64; 7] = inv_factorials::<7>(1, 1, false);
-/// ln m = s·P(s²), s = (m − 1)/(m + 1), P(z) = 2·atanh(√z)/√z, |s| ≤ 0.1716
-/// (error 3.0e-18).
-const ATANH_MM: [f64; 8] = [
-    2.0,
-    0.6666666666666765,
-    0.3999999999930234,
-    0.2857142876064168,
-    0.22222197056725942,
-    0.1818363168023494,
-    0.15312528148213864,
-    0.14809710362227382,
+/// ln m = f·P(f), f = m − 1, m ∈ [√½, √2): Chebyshev interpolant of log1p(f)/f at 21
+/// nodes (50-digit arithmetic), coefficients rounded to f64 (relative error 2.5e-17). No
+/// division: on the ratio-2 interval this needs degree 20, against 8 terms in s² of the
+/// atanh series in s = (m − 1)/(m + 1), but one vector division costs the issue
+/// throughput of ~30 FMAs.
+const LOG1P_MM: [f64; 21] = [
+    1.0,
+    -0.5000000000000004,
+    0.33333333333332743,
+    -0.24999999999974418,
+    0.20000000000149037,
+    -0.1666666667138451,
+    0.14285714273397784,
+    -0.12499999601468635,
+    0.11111111418906434,
+    -0.10000018224285462,
+    0.09090917973087682,
+    -0.08332850783237133,
+    0.0769159854322757,
+    -0.07150262128235735,
+    0.06684296177196371,
+    -0.061900598300090454,
+    0.056666906356964954,
+    -0.05707612212605521,
+    0.0652589937253437,
+    -0.059241499774533246,
+    0.025489911800405576,
 ];
 
 /// (sin r, 1 − cos r) for |r| ≤ π/4.
@@ -292,17 +353,32 @@ fn reduce_exp<const F: bool>(x: f64) -> (f64, f64, f64) {
 #[inline(always)]
 pub fn exp<const F: bool>(x: f64) -> f64 {
     let (r, s1, s2) = reduce_exp::<F>(x);
-    horner::<F, 13>(r, &EXP_MM) * s1 * s2
+    let pm1 = r * horner::<F, 11>(r, &EXPM1_11);
+    mad::<F>(s1, pm1, s1) * s2
 }
 
 /// e^x − 1 for any x, accurate near 0: 2^n·(e^r − 1) + (2^n − 1), where 2^n − 1 is
-/// exact (0 for |x| ≤ ln2/2).
+/// exact (0 for |x| ≤ ln2/2). +inf from x > 709.43 (see the body).
 #[inline(always)]
 pub fn exp_m1<const F: bool>(x: f64) -> f64 {
-    let (r, s1, s2) = reduce_exp::<F>(x);
-    let pm1 = r * horner::<F, 12>(r, &EXPM1_MM);
-    let s = s1 * s2;
-    mad::<F>(s, pm1, s - 1.0)
+    // Below −64 the result is −1 to the last bit; on [−64, 709.43], 2^n is a normal number.
+    // Above, +inf a little early (the true overflow is at 709.78) rather than finite and
+    // wrong.
+    const TOP: f64 = 709.43;
+    let big = x > TOP;
+    let x = x.clamp(-64.0, TOP); // NaN stays NaN
+    let t = mad::<F>(x, std::f64::consts::LOG2_E, MAGIC);
+    let n = t - MAGIC;
+    let r = mad::<F>(-n, LN2_HI, x);
+    let r = mad::<F>(-n, LN2_LO, r);
+    let s = f64::from_bits(
+        t.to_bits()
+            .wrapping_add(1023u64.wrapping_sub(MAGIC.to_bits()))
+            << 52,
+    );
+    let pm1 = r * horner::<F, 11>(r, &EXPM1_11);
+    let e = mad::<F>(s, pm1, s - 1.0);
+    if big { f64::INFINITY } else { e }
 }
 
 /// Argument tiers of [`exp_m1_tier`] and [`sin_vers_tier`]: a caller that can bound its
@@ -360,9 +436,8 @@ pub fn ln<const F: bool>(x: f64) -> f64 {
     let kb = bits.wrapping_sub(SQRT_HALF).wrapping_add(1024 << 52) >> 52; // k + 1024
     let m = f64::from_bits(bits.wrapping_sub(kb << 52).wrapping_add(1024 << 52));
     let kf = f64::from_bits(0x4330_0000_0000_0000 | kb) - (4503599627370496.0 + 1024.0) - k_off;
-    let f = m - 1.0;
-    let s = f / (2.0 + f);
-    let lm = s * horner::<F, 8>(s * s, &ATANH_MM);
+    let f = m - 1.0; // exact (Sterbenz)
+    let lm = f * horner::<F, 21>(f, &LOG1P_MM);
     mad::<F>(kf, LN2_HI, mad::<F>(kf, LN2_LO, lm))
 }
 
@@ -513,6 +588,11 @@ mod tests {
                 r *= 1.01;
             }
             assert_eq!(kernels::exp_m1(-800.0, fused), -1.0);
+            assert_eq!(kernels::exp_m1(-64.5, fused), -1.0);
+            assert_eq!(kernels::exp_m1(709.5, fused), f64::INFINITY);
+            assert!(rel(kernels::exp_m1(709.42, fused), 709.42f64.exp_m1()) < 4e-16);
+            assert_eq!(kernels::exp_m1(-0.0, fused), 0.0);
+            assert!(kernels::exp_m1(f64::NAN, fused).is_nan());
             assert_eq!(kernels::exp_m1(0.0, fused), 0.0);
             assert_eq!(kernels::exp(710.0, fused), f64::INFINITY);
             assert_eq!(kernels::exp(-800.0, fused), 0.0);

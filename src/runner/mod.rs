@@ -12,7 +12,7 @@
 pub mod analyze;
 pub mod timeline;
 
-use crate::model::Model;
+use crate::model::{Invalid, Model};
 use crate::sampling::designs::{Block, Design};
 use crate::study::Study;
 use rayon::prelude::*;
@@ -20,6 +20,9 @@ use std::collections::BTreeSet;
 use std::ops::Range;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
+
+/// Rows per `Model::evaluate_batch` call in `evaluate_chunk`.
+const BATCH: usize = 256;
 
 /// Row status strings, as written in the `status` column.
 pub const STATUS_OK: &str = "ok";
@@ -93,6 +96,11 @@ impl ChunkResult {
 }
 
 /// Evaluate rows `rows` of the design.
+///
+/// Without trajectory times the rows go to the model `BATCH` at a time
+/// (`Model::evaluate_batch`, bit-identical to `evaluate` row by row); a study that records
+/// trajectories is evaluated row by row through `Model::evaluate_trajectory`, each row's
+/// records right after its outputs.
 pub fn evaluate_chunk(
     study: &Study,
     model: &dyn Model,
@@ -101,7 +109,6 @@ pub fn evaluate_chunk(
     rows: Range<u64>,
 ) -> ChunkResult {
     let np = study.registry.len();
-    let all_out = model.outputs().len();
     let len = (rows.end - rows.start) as usize;
     let mut res = ChunkResult {
         index,
@@ -113,12 +120,106 @@ pub fn evaluate_chunk(
         reason: Vec::with_capacity(len),
         trajectory: Trajectory::default(),
     };
-    let times = &study.run.trajectory_times;
-    let tcols = if times.is_empty() {
-        Vec::new()
+    if study.run.trajectory_times.is_empty() {
+        evaluate_batched(study, model, design, rows, &mut res);
     } else {
-        trajectory_columns(study, model)
-    };
+        evaluate_rows(study, model, design, rows, &mut res);
+    }
+    res
+}
+
+/// The outcome of one row: its outputs (all of the model's, in output order) or the
+/// status and reason of its failure.
+type Outcome<'a> = Result<&'a [f64], (&'static str, String)>;
+
+/// Append the kept outputs, status and reason of one row to `res`.
+fn push_outcome(study: &Study, res: &mut ChunkResult, outcome: Outcome) {
+    match outcome {
+        Ok(y) => {
+            for (col, &k) in res.outputs.iter_mut().zip(&study.outputs) {
+                col.push(Some(y[k]));
+            }
+            res.status.push(STATUS_OK);
+            res.reason.push(None);
+        }
+        Err((status, reason)) => {
+            for col in res.outputs.iter_mut() {
+                col.push(None);
+            }
+            res.status.push(status);
+            res.reason.push(Some(reason));
+        }
+    }
+}
+
+/// Rows `BATCH` at a time through `Model::evaluate_batch` (no trajectory records); the
+/// rows whose derived parameters failed are left out of the batch.
+fn evaluate_batched(
+    study: &Study,
+    model: &dyn Model,
+    design: &dyn Design,
+    rows: Range<u64>,
+    res: &mut ChunkResult,
+) {
+    let np = study.registry.len();
+    let all_out = model.outputs().len();
+    let mut u = vec![0.0; design.dim()];
+    let mut x = vec![0.0; np];
+    let mut xs = Vec::with_capacity(BATCH * np);
+    let mut ys = vec![0.0; BATCH * all_out];
+    let mut st: Vec<Result<(), Invalid>> = Vec::with_capacity(BATCH);
+    let mut mapped: Vec<Result<(), String>> = Vec::with_capacity(BATCH);
+    let mut start = rows.start;
+    while start < rows.end {
+        let end = rows.end.min(start + BATCH as u64);
+        xs.clear();
+        mapped.clear();
+        for i in start..end {
+            design.point(i, &mut u);
+            res.block.push(design.block(i));
+            let m = study.point(&u, &mut x);
+            for (col, v) in res.params.iter_mut().zip(&x) {
+                col.push(*v);
+            }
+            if m.is_ok() {
+                xs.extend_from_slice(&x);
+            }
+            mapped.push(m);
+        }
+        let n = xs.len() / np;
+        st.clear();
+        st.resize(n, Ok(()));
+        model.evaluate_batch(&xs, &mut ys[..n * all_out], &mut st);
+        let mut j = 0;
+        for m in mapped.drain(..) {
+            let outcome = match m {
+                Err(e) => Err((STATUS_DERIVED, e)),
+                Ok(()) => {
+                    j += 1;
+                    std::mem::replace(&mut st[j - 1], Ok(()))
+                        .map(|()| &ys[(j - 1) * all_out..j * all_out])
+                        .map_err(|e| (e.status(), e.to_string()))
+                }
+            };
+            push_outcome(study, res, outcome);
+        }
+        start = end;
+    }
+}
+
+/// Rows one at a time through `Model::evaluate_trajectory`, each ok row's trajectory
+/// records (the study's `trajectory_columns`) after its outputs.
+fn evaluate_rows(
+    study: &Study,
+    model: &dyn Model,
+    design: &dyn Design,
+    rows: Range<u64>,
+    res: &mut ChunkResult,
+) {
+    let np = study.registry.len();
+    let all_out = model.outputs().len();
+    let times = &study.run.trajectory_times;
+    let tcols = trajectory_columns(study, model);
     res.trajectory = Trajectory::new(tcols.len());
     let ncols = model.trajectory_columns().len();
     let mut records: Vec<f64> = Vec::new();
@@ -133,42 +234,26 @@ pub fn evaluate_chunk(
             .point(&u, &mut x)
             .map_err(|e| (STATUS_DERIVED, e))
             .and_then(|_| {
-                if times.is_empty() {
-                    model.evaluate(&x, &mut y)
-                } else {
-                    model.evaluate_trajectory(&x, times, &mut y, &mut records)
-                }
-                .map_err(|e| (e.status(), e.to_string()))
+                model
+                    .evaluate_trajectory(&x, times, &mut y, &mut records)
+                    .map_err(|e| (e.status(), e.to_string()))
             });
         for (col, v) in res.params.iter_mut().zip(&x) {
             col.push(*v);
         }
-        match outcome {
-            Ok(()) => {
-                for (col, &k) in res.outputs.iter_mut().zip(&study.outputs) {
-                    col.push(Some(y[k]));
+        let ok = outcome.is_ok();
+        push_outcome(study, res, outcome.map(|()| y.as_slice()));
+        if ok {
+            let tr = &mut res.trajectory;
+            for (r, &t) in records.chunks_exact(ncols.max(1)).zip(times) {
+                tr.sample.push(i);
+                tr.t.push(t);
+                for (col, &j) in tr.values.iter_mut().zip(&tcols) {
+                    col.push(r[j]);
                 }
-                res.status.push(STATUS_OK);
-                res.reason.push(None);
-                let tr = &mut res.trajectory;
-                for (r, &t) in records.chunks_exact(ncols.max(1)).zip(times) {
-                    tr.sample.push(i);
-                    tr.t.push(t);
-                    for (col, &j) in tr.values.iter_mut().zip(&tcols) {
-                        col.push(r[j]);
-                    }
-                }
-            }
-            Err((status, reason)) => {
-                for col in res.outputs.iter_mut() {
-                    col.push(None);
-                }
-                res.status.push(status);
-                res.reason.push(Some(reason));
             }
         }
     }
-    res
 }
 
 /// Where committed chunks go, and which are already there (checkpoints).
