@@ -970,17 +970,17 @@ pub fn analyze(
                         method: "sobol-kucherenko-2009".into(),
                         ci_method: "normal-se".into(),
                     });
-                    if let Some(g) = germ(&study.inputs[i].dist) {
-                        if let Ok(b) = dgsm::total_index_bound(r.nu[i], &g, var) {
-                            res.dgsm.push(plain(
-                                name,
-                                p,
-                                "ST_upper_bound",
-                                b,
-                                r.n_used,
-                                "sobol-kucherenko-2009",
-                            ));
-                        }
+                    if let Some(g) = germ(&study.inputs[i].dist)
+                        && let Ok(b) = dgsm::total_index_bound(r.nu[i], &g, var)
+                    {
+                        res.dgsm.push(plain(
+                            name,
+                            p,
+                            "ST_upper_bound",
+                            b,
+                            r.n_used,
+                            "sobol-kucherenko-2009",
+                        ));
                     }
                 }
             }

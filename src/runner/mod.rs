@@ -403,10 +403,9 @@ fn thread_count_unclamped(requested: Option<usize>) -> usize {
         if let Some(n) = std::env::var(var)
             .ok()
             .and_then(|v| v.trim().parse::<usize>().ok())
+            && n > 0
         {
-            if n > 0 {
-                return n;
-            }
+            return n;
         }
     }
     std::thread::available_parallelism()

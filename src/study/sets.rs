@@ -405,15 +405,15 @@ pub fn parse_set(path: &Path, text: &str, registry: Registry) -> Result<SetFile,
                 "wheels",
             ],
         );
-        if let (Some((f, span)), Some(mf)) = (&form, model_form) {
-            if *f != mf {
-                src.error(
+        if let (Some((f, span)), Some(mf)) = (&form, model_form)
+            && *f != mf
+        {
+            src.error(
                     span.clone(),
                     "set.form",
                     format!("this set is written in the {} form but the model uses the {} form: mixing forms is an error", f.tag(), mf.tag()),
                     format!("load {} sets, or set the model's form option to \"{}\"", mf.tag(), f.tag()),
                 );
-            }
         }
     } else {
         src.error(
