@@ -16,17 +16,19 @@
 //! centred in their cells, in `[2^-53, 1 - 2^-53]`, never 0 or 1.
 
 use super::feistel::{FeistelPermutation, ROUNDS};
+use super::sobol::{self, Scrambler};
 use rand::seq::SliceRandom;
 use rand::{Rng, RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use std::cell::RefCell;
+use std::sync::atomic::{AtomicU64, Ordering};
 
-/// Largest number of Sobol' points per sequence: `sobol_burley::sample` uses
-/// only the low 16 bits of the (shuffled) index, so at most `2^16` points are
-/// distinct and stratified.
-pub const MAX_SOBOL_POINTS: u64 = 1 << 16;
+/// Largest number of Sobol' points per sequence: the direction vectors have 32 bits
+/// (`sobol::BITS`), so `2^32` points are distinct and stratified.
+pub const MAX_SOBOL_POINTS: u64 = 1 << 32;
 
-/// Number of dimensions of `sobol_burley` (its `NUM_DIMENSIONS`, Joe–Kuo `new-joe-kuo-6.256`).
-pub const MAX_SOBOL_DIMS: usize = sobol_burley::NUM_DIMENSIONS as usize;
+/// Number of Sobol' dimensions (Joe–Kuo `new-joe-kuo-6.21201`, first 256, in `data/sobol/`).
+pub const MAX_SOBOL_DIMS: usize = sobol::DIMS;
 
 /// Largest number of Latin-hypercube rows: `2^53`, so that every stratum
 /// boundary `k/n` and every stratum index is exact in `f64`.
@@ -330,41 +332,28 @@ impl Design for LatinHypercube {
 
 // ---------------------------------------------------------------------------
 
-/// Folds a 64-bit seed into the 32-bit seed of `sobol_burley` (identity below 2^32).
-#[inline]
-fn sobol_seed(seed: u64) -> u32 {
-    (seed as u32) ^ ((seed >> 32) as u32)
-}
-
-/// Maps a `sobol_burley` output into `(0, 1)` by centring it in its cell.
-///
-/// `sobol_burley` builds its `f32` as `(bits >> 9) / 2^23`, so every output is
-/// `k / 2^23` with an integer `k < 2^23` (tested); the cell is `2^-23` wide and
-/// `(k + 1/2) / 2^23` is its centre, exactly representable, in
-/// `[2^-24, 1 - 2^-24]`.
-#[inline]
-fn sobol_open(x: f32) -> f64 {
-    const CELLS: f64 = (1u32 << 23) as f64;
-    (f64::from(x) * CELLS + 0.5) / CELLS
-}
-
-/// Coordinate `dim` of Sobol' point `index` (unchecked sizes).
-#[inline]
-fn sobol_coord(index: u64, dim: usize, seed32: u32) -> f64 {
-    sobol_open(sobol_burley::sample(index as u32, dim as u32, seed32))
-}
-
-/// Owen-scrambled Sobol' points from `sobol_burley::sample(index, dim, seed)`.
+/// Owen-scrambled Sobol' points (`sampling::sobol`): row `i` is point `i` of the
+/// sequence seeded by `seed`, in `d` dimensions.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct SobolPoints {
     n: u64,
     d: usize,
-    seed: u64,
+    scrambler: Scrambler,
+}
+
+/// The "too many points" error of the Sobol'-based designs.
+fn too_many_sobol(design: &'static str, what: &'static str, got: u64) -> DesignError {
+    DesignError::TooManyPoints {
+        design,
+        what,
+        max: MAX_SOBOL_POINTS,
+        got,
+        fix: "use at most 4294967296 (2^32); a power of two keeps the net property",
+    }
 }
 
 impl SobolPoints {
-    /// `n <= 2^16` points in `d <= 256` dimensions; the 64-bit seed is folded
-    /// to 32 bits as `lo ^ hi` (so seeds below 2^32 are passed unchanged).
+    /// `n <= 2^32` points in `d <= 256` dimensions.
     ///
     /// Reference: Sobol', USSR Comput. Math. Math. Phys. 7 (1967); direction
     /// numbers Joe & Kuo, SIAM J. Sci. Comput. 30 (2008); scrambling Owen (1995)
@@ -383,15 +372,10 @@ impl SobolPoints {
             });
         }
         if n > MAX_SOBOL_POINTS {
-            return Err(DesignError::TooManyPoints {
-                design: "sobol",
-                what: "points",
-                max: MAX_SOBOL_POINTS,
-                got: n,
-                fix: "use at most 65536 points (a power of two keeps the net property)",
-            });
+            return Err(too_many_sobol("sobol", "points", n));
         }
-        Ok(Self { n, d, seed })
+        let scrambler = Scrambler::new(seed, d);
+        Ok(Self { n, d, scrambler })
     }
 }
 
@@ -402,16 +386,11 @@ impl Design for SobolPoints {
     fn dim(&self) -> usize {
         self.d
     }
-    /// `sobol_burley::sample_4d` (identical to `sample`, Burley 2020), centred in its `2^-23` cell.
+    /// Point `index` of the scrambled sequence (Burley 2020), each coordinate centred in
+    /// its `2^-32` cell.
     fn point(&self, index: u64, out: &mut [f64]) {
         check_row(self, index, out);
-        let seed32 = sobol_seed(self.seed);
-        for (chunk, set) in out.chunks_mut(4).zip(0u32..) {
-            let v = sobol_burley::sample_4d(index as u32, set, seed32);
-            for (x, &s) in chunk.iter_mut().zip(&v) {
-                *x = sobol_open(s);
-            }
-        }
+        self.scrambler.point(index as u32, out);
     }
     fn block(&self, _index: u64) -> Block {
         Block::Sample
@@ -433,16 +412,31 @@ impl Design for SobolPoints {
 /// `A_j, AB_0 .. AB_{d-1}, [BA_0 .. BA_{d-1} if second order], B_j`,
 /// `step = d + 2` or `2d + 2`. `AB_i` is `A_j` with column `i` from `B_j`,
 /// `BA_i` is `B_j` with column `i` from `A_j` (0-based `i`).
+///
+/// Each thread keeps the last base point it computed (`BASE_CACHE`), so that the
+/// `step` rows of one base row, evaluated in order, compute it once; a row is the same
+/// whether or not it comes from the cache.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct SaltelliDesign {
     n: u64,
     d: usize,
     second_order: bool,
-    seed: u64,
+    scrambler: Scrambler,
+    /// Distinguishes designs in the per-thread cache of base points.
+    id: u64,
+}
+
+/// Ids of Saltelli designs, for `BASE_CACHE`.
+static NEXT_DESIGN_ID: AtomicU64 = AtomicU64::new(1);
+
+thread_local! {
+    /// The last Saltelli base point computed on this thread: (design id, base row, its
+    /// `2d` coordinates).
+    static BASE_CACHE: RefCell<(u64, u64, Vec<f64>)> = const { RefCell::new((0, 0, Vec::new())) };
 }
 
 impl SaltelliDesign {
-    /// `n <= 2^16` base rows, `d <= 128` inputs (the base sequence uses `2d <= 256` dims).
+    /// `n <= 2^32` base rows, `d <= 128` inputs (the base sequence uses `2d <= 256` dims).
     ///
     /// Reference: Saltelli, "Making best use of model evaluations to compute
     /// sensitivity indices", CPC 145 (2002); Saltelli et al., CPC 181 (2010);
@@ -459,19 +453,14 @@ impl SaltelliDesign {
             });
         }
         if n > MAX_SOBOL_POINTS {
-            return Err(DesignError::TooManyPoints {
-                design: "saltelli",
-                what: "base rows",
-                max: MAX_SOBOL_POINTS,
-                got: n,
-                fix: "use at most 65536 base rows (a power of two keeps the net property)",
-            });
+            return Err(too_many_sobol("saltelli", "base rows", n));
         }
         Ok(Self {
             n,
             d,
             second_order,
-            seed,
+            scrambler: Scrambler::new(seed, 2 * d),
+            id: NEXT_DESIGN_ID.fetch_add(1, Ordering::Relaxed),
         })
     }
 
@@ -549,20 +538,26 @@ impl Design for SaltelliDesign {
     fn point(&self, index: u64, out: &mut [f64]) {
         check_row(self, index, out);
         let base = self.base_row(index);
-        let seed32 = sobol_seed(self.seed);
         let d = self.d;
         // from_b(c): whether column c comes from B (coordinate d + c) or A (coordinate c).
         let block = self.block(index);
-        for (c, x) in out.iter_mut().enumerate() {
-            let from_b = match block {
-                Block::A => false,
-                Block::B => true,
-                Block::AB(i) => c == i as usize,
-                Block::BA(i) => c != i as usize,
-                _ => unreachable!("saltelli rows are A, B, AB or BA"),
-            };
-            *x = sobol_coord(base, if from_b { d + c } else { c }, seed32);
-        }
+        BASE_CACHE.with_borrow_mut(|(id, row, ab)| {
+            if *id != self.id || *row != base || ab.len() != 2 * d {
+                ab.resize(2 * d, 0.0);
+                self.scrambler.point(base as u32, ab);
+                (*id, *row) = (self.id, base);
+            }
+            for (c, x) in out.iter_mut().enumerate() {
+                let from_b = match block {
+                    Block::A => false,
+                    Block::B => true,
+                    Block::AB(i) => c == i as usize,
+                    Block::BA(i) => c != i as usize,
+                    _ => unreachable!("saltelli rows are A, B, AB or BA"),
+                };
+                *x = ab[if from_b { d + c } else { c }];
+            }
+        });
     }
     fn block(&self, index: u64) -> Block {
         assert!(index < self.len(), "saltelli: row {index} out of range");
@@ -1078,67 +1073,121 @@ mod tests {
         }
     }
 
+    /// Whether the first `2^m` values `coord(i)` put exactly one point in each interval
+    /// `[k/2^m, (k+1)/2^m)`.
+    fn is_1d_net(coord: impl Fn(u64) -> f64, m: u32) -> bool {
+        let n = 1usize << m;
+        let mut count = vec![0u8; n];
+        for i in 0..n as u64 {
+            count[(coord(i) * n as f64) as usize] += 1;
+        }
+        count.iter().all(|&c| c == 1)
+    }
+
+    /// Coordinate `j` of row `i` of `design`.
+    fn coord(design: &dyn Design, j: usize) -> impl Fn(u64) -> f64 + '_ {
+        move |i| {
+            let mut p = vec![0.0; design.dim()];
+            design.point(i, &mut p);
+            p[j]
+        }
+    }
+
+    /// Whether the first `2^m` points of coordinates (0, 1) put exactly one point in each
+    /// elementary interval of shape 2^-a × 2^-(m−a), for every `a` in `shapes`.
+    fn is_2d_net(design: &dyn Design, m: u32, shapes: &[u32]) -> bool {
+        let n = 1u64 << m;
+        let mut pts = Vec::with_capacity(n as usize);
+        let mut p = vec![0.0; design.dim()];
+        for i in 0..n {
+            design.point(i, &mut p);
+            pts.push((p[0], p[1]));
+        }
+        shapes.iter().all(|&a| {
+            let (nx, ny) = (1u64 << a, 1u64 << (m - a));
+            let mut count = vec![0u8; n as usize];
+            for &(x, y) in &pts {
+                let (cx, cy) = ((x * nx as f64) as u64, (y * ny as f64) as u64);
+                count[(cx * ny + cy) as usize] += 1;
+            }
+            count.iter().all(|&c| c == 1)
+        })
+    }
+
     #[test]
     fn sobol_one_dimensional_projections_are_nets() {
-        let m = 10;
-        let n = 1u64 << m;
         for seed in [0u64, 1, 0xdead_beef_1234_5678] {
-            let s = SobolPoints::new(n, 9, seed).unwrap();
-            let pts = rows(&s);
+            let s = SobolPoints::new(1 << 10, 9, seed).unwrap();
             for j in 0..9 {
-                let mut count = vec![0u32; n as usize];
-                for p in &pts {
-                    count[(p[j] * n as f64) as usize] += 1;
+                for m in [1, 4, 10] {
+                    assert!(is_1d_net(coord(&s, j), m), "seed {seed} dim {j} m {m}");
                 }
-                assert!(count.iter().all(|&c| c == 1), "seed {seed} dim {j}");
+            }
+        }
+        // Past the old limit of 2^16: 2^20 points of the design's sequence, in low, middle
+        // and the last dimensions (one coordinate at a time, as `SobolPoints::point`
+        // computes them: see the test below), and every prefix of 2^m points.
+        let sc = sobol::Scrambler::new(42, 256);
+        for j in [0, 1, 2, 37, 128, 254, 255] {
+            let c = |i: u64| sc.coord(sc.shuffled(i as u32), j);
+            assert!(is_1d_net(c, 20), "dim {j}: 2^20 points");
+            if j == 37 {
+                for m in [17, 18, 19] {
+                    assert!(is_1d_net(c, m), "dim {j}: 2^{m} points");
+                }
             }
         }
     }
 
     #[test]
     fn sobol_two_dimensional_elementary_intervals() {
-        let m = 10u32;
-        let n = 1u64 << m;
+        // Sobol' dimensions 1 and 2 form a (0, m, 2)-net for every m (Owen scrambling
+        // keeps it): one point in every elementary interval of area 2^-m.
         for seed in [0u64, 7, u64::MAX] {
-            let s = SobolPoints::new(n, 2, seed).unwrap();
-            let pts = rows(&s);
-            for a in [1u32, 2, 4, 5, 7, 9] {
-                let (nx, ny) = (1u64 << a, 1u64 << (m - a));
-                let mut count = vec![0u32; n as usize];
-                for p in &pts {
-                    let cx = (p[0] * nx as f64) as u64;
-                    let cy = (p[1] * ny as f64) as u64;
-                    count[(cx * ny + cy) as usize] += 1;
-                }
-                assert!(count.iter().all(|&c| c == 1), "seed {seed} a {a}");
-            }
+            let s = SobolPoints::new(1 << 10, 2, seed).unwrap();
+            assert!(is_2d_net(&s, 10, &[0, 1, 2, 4, 5, 7, 9, 10]), "seed {seed}");
         }
+        let s = SobolPoints::new(1 << 18, 2, 3).unwrap();
+        assert!(is_2d_net(&s, 18, &[1, 5, 9, 13, 17]), "2^18 points");
+        assert!(is_2d_net(&s, 17, &[3, 8, 16]), "2^17 points");
     }
 
     #[test]
-    fn sobol_matches_sobol_burley_and_cells_are_exact() {
+    fn sobol_points_are_the_scrambled_sequence_and_cells_are_exact() {
         let s = SobolPoints::new(4096, 256, 99).unwrap();
+        let sc = sobol::Scrambler::new(99, 256);
         let mut p = vec![0.0; 256];
         for i in (0..4096).step_by(37) {
             s.point(i, &mut p);
             for (j, &x) in p.iter().enumerate() {
-                let raw = sobol_burley::sample(i as u32, j as u32, 99);
-                let k = f64::from(raw) * (1u32 << 23) as f64;
-                assert_eq!(k.fract(), 0.0, "x * 2^23 not an integer");
-                assert_eq!(x, (k + 0.5) / (1u32 << 23) as f64);
+                let k = sc.coord_bits(sc.shuffled(i as u32), j);
+                assert_eq!(x, (f64::from(k) + 0.5) / 2f64.powi(32));
+                assert_eq!((x * 2f64.powi(32)).fract(), 0.5, "x·2^32 not a cell centre");
             }
         }
-        assert_eq!(sobol_seed(5), 5);
-        assert_eq!(sobol_seed(1 << 32 | 5), 4);
+        // Different seeds scramble differently; the same seed reproduces.
+        let t = SobolPoints::new(4096, 256, 100).unwrap();
+        let (mut a, mut b) = (vec![0.0; 256], vec![0.0; 256]);
+        s.point(5, &mut a);
+        t.point(5, &mut b);
+        assert!(a.iter().zip(&b).all(|(x, y)| x != y));
+        SobolPoints::new(4096, 256, 99).unwrap().point(5, &mut b);
+        assert_eq!(a, b);
     }
 
     #[test]
     fn sobol_limits_are_enforced() {
         assert!(SobolPoints::new(MAX_SOBOL_POINTS, 256, 0).is_ok());
+        assert!(SaltelliDesign::new(1 << 24, 22, true, 0).is_ok());
         let e = SobolPoints::new(10, 257, 0).unwrap_err();
         assert!(e.to_string().contains("at most 256 dimensions"), "{e}");
         let e = SobolPoints::new(MAX_SOBOL_POINTS + 1, 2, 0).unwrap_err();
-        assert!(e.to_string().contains("at most 65536 points"), "{e}");
+        assert!(e.to_string().contains("at most 4294967296 points"), "{e}");
+        let e = SaltelliDesign::new(MAX_SOBOL_POINTS + 1, 2, false, 0).unwrap_err();
+        assert!(
+            e.to_string().contains("at most 4294967296 base rows"),
+            "{e}"
+        );
         assert!(SaltelliDesign::new(8, 128, true, 0).is_ok());
         let e = SaltelliDesign::new(8, 129, true, 0).unwrap_err();
         assert!(e.to_string().contains("at most 128 dimensions"), "{e}");
@@ -1148,6 +1197,44 @@ mod tests {
             "n must be at least 1, got 0: give a positive n"
         );
         assert!(LatinHypercube::new(MAX_LHS_POINTS + 1, 1, 0).is_err());
+    }
+
+    #[test]
+    fn saltelli_past_2_16_base_rows() {
+        // 2^24 base rows, 22 inputs, second order: rows of a base row far past 2^16 are
+        // its Sobol' point's A and B halves, in any order, from any thread's cache.
+        let (n, d) = (1u64 << 24, 22usize);
+        let s = SaltelliDesign::new(n, d, true, 5).unwrap();
+        let base = SobolPoints::new(n, 2 * d, 5).unwrap();
+        let mut ab = vec![0.0; 2 * d];
+        let mut p = vec![0.0; d];
+        for j in [0, 70_000, (1 << 20) + 3, n - 1] {
+            base.point(j, &mut ab);
+            for blk in [Block::B, Block::AB(3), Block::A, Block::BA(21)] {
+                s.point(s.index_of(j, blk), &mut p);
+                for c in 0..d {
+                    let want = match blk {
+                        Block::A => ab[c],
+                        Block::B => ab[d + c],
+                        Block::AB(i) => ab[if c == i as usize { d + c } else { c }],
+                        Block::BA(i) => ab[if c == i as usize { c } else { d + c }],
+                        _ => unreachable!(),
+                    };
+                    assert_eq!(p[c].to_bits(), want.to_bits(), "base {j} {blk:?} col {c}");
+                }
+            }
+        }
+        // The A and B columns of the first 2^17 base rows are nets.
+        let a = SaltelliDesign::new(1 << 17, 2, false, 9).unwrap();
+        let (mut col_a, mut col_b) = (vec![0u8; 1 << 17], vec![0u8; 1 << 17]);
+        let mut q = [0.0; 2];
+        for j in 0..1u64 << 17 {
+            a.point(a.index_of(j, Block::A), &mut q);
+            col_a[(q[1] * (1 << 17) as f64) as usize] += 1;
+            a.point(a.index_of(j, Block::B), &mut q);
+            col_b[(q[0] * (1 << 17) as f64) as usize] += 1;
+        }
+        assert!(col_a.iter().chain(&col_b).all(|&c| c == 1));
     }
 
     #[test]

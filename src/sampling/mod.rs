@@ -5,3 +5,4 @@ pub mod designs;
 pub mod distributions;
 mod feistel;
 pub mod grid;
+pub mod sobol;

@@ -148,19 +148,20 @@ pub fn linear_indices(w: &[f64], input_variance: &[f64]) -> Vec<f64> {
     parts.iter().map(|p| p / total).collect()
 }
 
-/// Test-only point sets: Owen-scrambled Sobol' points (Burley 2020) via `sobol_burley`.
+/// Test-only point sets: Owen-scrambled Sobol' points (`sampling::sobol`).
 #[cfg(test)]
 pub(crate) mod points {
-    /// `n x dims` row-major points in `[0, 1)`, dimensions `offset..offset + dims`.
+    use crate::sampling::sobol::Scrambler;
+
+    /// `n x dims` row-major points in `(0, 1)`, dimensions `offset..offset + dims` of the
+    /// sequence seeded by `seed`.
     pub(crate) fn sobol(n: usize, dims: usize, offset: usize, seed: u32) -> Vec<f64> {
+        let sc = Scrambler::new(u64::from(seed), offset + dims);
         let mut out = Vec::with_capacity(n * dims);
         for i in 0..n {
+            let s = sc.shuffled(i as u32);
             for k in 0..dims {
-                out.push(f64::from(sobol_burley::sample(
-                    i as u32,
-                    (offset + k) as u32,
-                    seed,
-                )));
+                out.push(sc.coord(s, offset + k));
             }
         }
         out
