@@ -7,14 +7,17 @@
 //! `simd::dispatch`):
 //!
 //! * **Per-lane arithmetic does not depend on the other lanes, nor on `N`.** Every
-//!   operation is lane-wise; the node sums run in node order within each lane; nothing is
-//!   chosen per group except whether the lateral integrals are computed at all, and a lane
-//!   with β = 0 gets F_τy = 0 whichever way that goes. A single evaluation (`evaluate`,
-//!   `evaluate_at`, `wheel_forces_fast`) is the same code with `N` = 1, so
-//!   `Model::evaluate_batch` is bit-identical to `evaluate` row by row, whatever the batch
-//!   boundaries (a test checks it for N = 1, 4, 8, 16). Results do depend on whether `mad`
-//!   fuses (`F`): FMA CPUs (every x86-64 with AVX2) agree with each other, the baseline copy
-//!   differs in the last bits (as any non-FMA build would).
+//!   operation is lane-wise; each lane sums its quadrature nodes in `NODE_LANES` = 4
+//!   interleaved partial sums combined in a fixed order; nothing is chosen per group except
+//!   whether the lateral integrals are computed at all, and a lane with β = 0 gets F_τy = 0
+//!   whichever way that goes. A single evaluation (`evaluate`, `evaluate_at`,
+//!   `wheel_forces_fast`) is the same arithmetic with its nodes in the vector lanes
+//!   instead (`forces_one`: node k in lane k mod 4, which is where the partial sums come
+//!   from). So `Model::evaluate_batch` is bit-identical to `evaluate` row by row, whatever
+//!   the batch boundaries (tests check N = 4, 8, 16 against single evaluations, and
+//!   `tests/batch.rs` whole runner chunks). Results do depend on whether `mad` fuses (`F`):
+//!   FMA CPUs (every x86-64 with AVX2) agree with each other, the baseline copy differs in
+//!   the last bits (as any non-FMA build would).
 //! * **Kernels.** a = d1·u and b = d2·u are in [0, π/4] on this path, so sin and
 //!   vers = 1 − cos come from polynomials without range reduction. σ = k·base^n with
 //!   k = (c·K_c + ρ·g·w_w·K_p)·(w_r/w_w)^n is (c·K_c + ρ·g·w_w·K_p)·exp(n·ln(base·w_r/w_w)):
