@@ -281,14 +281,14 @@ fn check_rejection(o: &Output, file: &str, exp: &Expectation) -> Result<Vec<Diag
         if !want_key.is_empty() && !err.contains(&format!("`{want_key}`")) {
             return Err(format!("stderr does not name the key `{key}`{}", ctx()));
         }
-        if let (Some(m), 1) = (exp.marker, exp.expects.len()) {
-            if d.line != m {
-                return Err(format!(
-                    "the diagnostic points at line {}, the problem is on line {m} (marked `# <-`){}",
-                    d.line,
-                    ctx()
-                ));
-            }
+        if let (Some(m), 1) = (exp.marker, exp.expects.len())
+            && d.line != m
+        {
+            return Err(format!(
+                "the diagnostic points at line {}, the problem is on line {m} (marked `# <-`){}",
+                d.line,
+                ctx()
+            ));
         }
     }
     if let Some(n) = exp.problems {

@@ -334,10 +334,9 @@ pub fn chunk_indices(dir: &Path) -> io::Result<BTreeSet<u64>> {
         if let Some(num) = name
             .strip_prefix("chunk-")
             .and_then(|r| r.strip_suffix(".parquet"))
+            && let Ok(c) = num.parse()
         {
-            if let Ok(c) = num.parse() {
-                set.insert(c);
-            }
+            set.insert(c);
         }
     }
     Ok(set)

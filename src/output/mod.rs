@@ -164,10 +164,8 @@ pub fn study_metadata_with_text(
 
 fn metadata(study: &Study, model: &dyn Model, rows: u64, text: bool) -> Vec<(String, String)> {
     let mut doc = study_json(study, model, rows);
-    if !text {
-        if let Some(s) = doc.get_mut("study").and_then(|s| s.as_object_mut()) {
-            s.remove("file");
-        }
+    if !text && let Some(s) = doc.get_mut("study").and_then(|s| s.as_object_mut()) {
+        s.remove("file");
     }
     let attrs = serde_json::json!({ "grouser": &doc });
     let mut md = vec![
@@ -612,10 +610,10 @@ fn stream_chunks<'t>(
         }
         pending = Some(acc);
     }
-    if let Some(mut p) = pending.take() {
-        if p.height() > 0 || writer.is_none() {
-            flush(&mut p, &mut writer).map_err(AsmError::Write)?;
-        }
+    if let Some(mut p) = pending.take()
+        && (p.height() > 0 || writer.is_none())
+    {
+        flush(&mut p, &mut writer).map_err(AsmError::Write)?;
     }
     match writer {
         Some(w) => {

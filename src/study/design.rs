@@ -373,11 +373,10 @@ pub(super) fn parse(
                         src.error(limit_span, "design", format!("this {k} design has {r} rows, more than the limit of {limit}"), help);
                     }
                 }
-                if d > 0 && src.diags.is_empty() {
-                    if let Err(e) = design.build(d, seed) {
+                if d > 0 && src.diags.is_empty()
+                    && let Err(e) = design.build(d, seed) {
                         src.error(kspan, "design", format!("the design cannot be built: {e}"), "reduce n or the number of varied parameters");
                     }
-                }
             }
             t.finish(src, &known);
         }

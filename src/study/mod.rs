@@ -349,10 +349,10 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
         registry,
     );
     let run = run::parse(&mut src, &mut top, allow_outside);
-    if analyses.local.is_some() || matches!(design, DesignSpec::Local) {
-        if let Some(b) = &base {
-            base::check_base_point(&mut src, &top, &model, b, &constants);
-        }
+    if (analyses.local.is_some() || matches!(design, DesignSpec::Local))
+        && let Some(b) = &base
+    {
+        base::check_base_point(&mut src, &top, &model, b, &constants);
     }
     let calibration =
         calibration::parse(&mut src, &mut top, registry, study_dir, &mut hasher, &model);

@@ -306,6 +306,11 @@ pub fn trajectory_columns(wheels: usize) -> &'static [OutputSpec] {
 }
 
 /// The contact model in force (enum dispatch; the traverse is generic over it).
+///
+/// One per model, never in a collection, and read in the traverse's innermost loop: the
+/// paper contact's size (it holds the whole `paper-2023` model) is
+/// kept inline rather than behind a box.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub enum ContactModel {
     Paper(PaperContact),

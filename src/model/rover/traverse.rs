@@ -377,19 +377,19 @@ pub fn simulate<C: Contact, T: Scalar>(
             }
         }
     }
-    if let Method::Rk4 { dt } = o.method {
-        if spins {
-            let tau = rover.drive.i_w.re() * rover.drive.omega_0.re() / rover.drive.tau_stall.re();
-            if dt > 2.0 * tau {
-                return Err(Invalid::Domain {
-                    key: "dt",
-                    value: dt,
-                    requirement: format!(
-                        "the motor's spin time constant I_w·ω_0/τ_s = {tau:.3e} s is too short for the step; RK4 is stable for dt ≤ {:.2e} s: lower dt, use the adaptive integrator, or include the gear train's reflected inertia in I_w",
-                        2.0 * tau
-                    ),
-                });
-            }
+    if let Method::Rk4 { dt } = o.method
+        && spins
+    {
+        let tau = rover.drive.i_w.re() * rover.drive.omega_0.re() / rover.drive.tau_stall.re();
+        if dt > 2.0 * tau {
+            return Err(Invalid::Domain {
+                key: "dt",
+                value: dt,
+                requirement: format!(
+                    "the motor's spin time constant I_w·ω_0/τ_s = {tau:.3e} s is too short for the step; RK4 is stable for dt ≤ {:.2e} s: lower dt, use the adaptive integrator, or include the gear train's reflected inertia in I_w",
+                    2.0 * tau
+                ),
+            });
         }
     }
     // Initial speed along the heading.
