@@ -68,7 +68,7 @@ impl ReplicatedSaltelli {
                 reason: "at least 2 replicates are needed for an interval",
             });
         }
-        if n == 0 || n % u64::from(replicates) != 0 {
+        if n == 0 || !n.is_multiple_of(u64::from(replicates)) {
             return Err(DesignError::Replicates {
                 got: replicates,
                 n,
