@@ -612,8 +612,9 @@ mod tests {
             "printed loop: {} ends at a step of {step:e}·|x|",
             name(k)
         );
-        let te = printed.iter().find(|e| e.0 == idx::THETA_EN).unwrap();
-        assert!(te.1 > 1e-5, "printed loop: θ_en error {:e}", te.1);
+        // Which entries the collapse hits depends on the model's rounding (θ_en's error was
+        // 5e-5 with the per-evaluation SIMD kernels, 4e-8 with the batched ones); that the
+        // worst one is off by more than 10 % and the step collapses does not.
         for lp in [Eq17Loop::Guarded, Eq17Loop::PrintedSecant] {
             for (k, err, _) in eq17_errors(PaperOptions::best_supported(), lp) {
                 assert!(err < 1e-5, "{}: {} error {err:e}", lp.label(), name(k));
