@@ -119,11 +119,11 @@ fn grids_of_any_dimension_and_value_lists_are_exact() {
         .unwrap();
         p
     };
-    // Three dimensions, row-major in [vary]'s (alphabetical) order: h_g, s, w_w.
+    // Three dimensions, row-major in [vary]'s order as written: s, h_g, w_w.
     let g = study(
         "grid3",
         "s = { values = [0.05, 0.1, 0.3] }\nh_g = { dist = \"uniform\", low = 0.01, high = 0.02 }\nw_w = { values = [0.006, 0.00762, 0.009] }",
-        "kind = \"grid\"\npoints = [11, 3, 3]",
+        "kind = \"grid\"\npoints = [3, 11, 3]",
     );
     let out = tmp.0.join("grid3-out");
     run(&g, &out, 0);
@@ -141,7 +141,7 @@ fn grids_of_any_dimension_and_value_lists_are_exact() {
     for i in 0..99 {
         assert_eq!(
             (h[i], s[i], w[i]),
-            (hs[i / 9], ss[(i / 3) % 3], ws[i % 3]),
+            (hs[(i / 3) % 11], ss[i / 33], ws[i % 3]),
             "row {i}"
         );
     }

@@ -302,7 +302,7 @@ pub(super) fn parse(
                                 src.error(pts_span.clone(), "design.points", "a grid needs at least one varied parameter", "add entries under [vary]");
                             }
                         } else if pts.len() != d {
-                            src.error(pts_span.clone(), "design.points", format!("a grid needs one point count per varied parameter; {d} varied, {} counts given", pts.len()), format!("give {} in the order of [vary] (alphabetical), or `values` lists under [vary]", if d == 1 { "points = [n]".to_string() } else { format!("points = [n1, ..., n{d}]") }));
+                            src.error(pts_span.clone(), "design.points", format!("a grid needs one point count per varied parameter; {d} varied, {} counts given", pts.len()), format!("give {} in the order of [vary] (as written), or `values` lists under [vary]", if d == 1 { "points = [n]".to_string() } else { format!("points = [n1, ..., n{d}]") }));
                         } else if pts.contains(&0) {
                             src.error(pts_span.clone(), "design.points", "missing `points`", "give points = [n, ...] (one count per varied parameter), or `values = [...]` for every varied parameter");
                         }
