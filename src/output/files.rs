@@ -1,13 +1,14 @@
 //! Safe file creation in output folders: every file grouser writes is created under a
 //! temporary name unique to the process (`.NAME.PID-N.tmp`, beside its final name), with
 //! `O_CREAT | O_EXCL | O_NOFOLLOW` so that a planted file or symbolic link is never
-//! written through, hashed (SHA-256) as it is written, fsynced and renamed into place.
+//! written through, buffered (`BUF` bytes: polars' Parquet writer emits many tiny writes),
+//! hashed (SHA-256) as it is written, fsynced and renamed into place.
 //! Live temporary files are registered so that an interrupted process (SIGINT/SIGTERM)
 //! removes them before it exits. Every I/O error names the operation and the path.
 
 use sha2::{Digest, Sha256};
 use std::fs::{self, File, OpenOptions};
-use std::io::{self, Write};
+use std::io::{self, BufWriter, Write};
 use std::os::unix::fs::OpenOptionsExt;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -127,12 +128,17 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
     hex(&Sha256::digest(bytes))
 }
 
-/// A file being written under a temporary name beside `target`. `finish` fsyncs it,
-/// `persist` renames it into place; dropped before that, it is removed.
+/// The write buffer of a `TempFile`. polars' Parquet writer emits page headers a byte or
+/// a few at a time (745k write syscalls for a 500k-row run without a buffer).
+pub const BUF: usize = 256 * 1024;
+
+/// A file being written under a temporary name beside `target`, through a `BUF`-byte
+/// buffer. `finish` flushes and fsyncs it, `persist` renames it into place; dropped
+/// before that, it is removed (its buffer discarded, never written).
 pub struct TempFile {
     tmp: PathBuf,
     target: PathBuf,
-    file: Option<File>,
+    file: Option<BufWriter<File>>,
     hasher: Sha256,
     bytes: u64,
     /// The first I/O error a write met (reported instead of a writer's own wording).
@@ -161,7 +167,7 @@ impl TempFile {
                     return Ok(TempFile {
                         tmp,
                         target: target.to_path_buf(),
-                        file: Some(f),
+                        file: Some(BufWriter::with_capacity(BUF, f)),
                         hasher: Sha256::new(),
                         bytes: 0,
                         io_error: None,
@@ -188,12 +194,13 @@ impl TempFile {
         }
     }
 
-    /// Flush and fsync; the size and SHA-256 of the bytes written.
+    /// Flush the buffer and fsync; the size and SHA-256 of the bytes written.
     pub fn finish(&mut self) -> io::Result<Written> {
         let f = self.file.as_mut().expect("temp file open until persisted");
         f.flush()
             .map_err(|e| io_kind_at("write", &self.target, e))?;
-        f.sync_all()
+        f.get_ref()
+            .sync_all()
             .map_err(|e| io_kind_at("fsync", &self.target, e))?;
         Ok(Written {
             bytes: self.bytes,
@@ -201,9 +208,13 @@ impl TempFile {
         })
     }
 
-    /// Rename into place (the commit point) and fsync the folder.
+    /// Rename into place (the commit point) and fsync the folder. Call `finish` first (a
+    /// buffer left unflushed is flushed here, without an fsync).
     pub fn persist(mut self) -> io::Result<()> {
-        self.file.take();
+        if let Some(w) = self.file.take() {
+            w.into_inner()
+                .map_err(|e| io_kind_at("write", &self.target, e.into_error()))?;
+        }
         fs::rename(&self.tmp, &self.target).map_err(|e| {
             io_kind_at(
                 &format!("rename {} to", self.tmp.display()),
@@ -252,17 +263,27 @@ impl Write for TempFile {
         }
     }
     fn flush(&mut self) -> io::Result<()> {
-        self.file
+        let r = self
+            .file
             .as_mut()
             .expect("temp file open until persisted")
-            .flush()
+            .flush();
+        if let Err(e) = &r
+            && self.io_error.is_none()
+        {
+            self.io_error = Some(e.to_string());
+        }
+        r
     }
 }
 
 impl Drop for TempFile {
     fn drop(&mut self) {
         if !self.persisted {
-            self.file.take();
+            // Discard the buffer: the file is removed, writing it out would be wasted.
+            if let Some(w) = self.file.take() {
+                drop(w.into_parts());
+            }
             let _ = fs::remove_file(&self.tmp);
             live().retain(|p| p != &self.tmp);
         }
@@ -365,6 +386,30 @@ mod tests {
         assert_eq!(fs::read_to_string(&victim).unwrap(), "keep");
         assert_eq!(fs::read_to_string(&link).unwrap(), "new");
         assert!(is_plain_file(&link));
+        fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn buffered_small_writes_hash_and_land_in_full() {
+        let d = scratch("buffered");
+        let p = d.join("b.bin");
+        // One-byte writes (as polars' page headers come) past several buffer lengths.
+        let bytes: Vec<u8> = (0..3 * BUF + 17).map(|i| (i % 251) as u8).collect();
+        let mut t = TempFile::create(&p).unwrap();
+        for b in &bytes {
+            t.write_all(std::slice::from_ref(b)).unwrap();
+        }
+        let w = t.commit().unwrap();
+        assert_eq!(fs::read(&p).unwrap(), bytes);
+        assert_eq!(
+            (w.bytes, w.sha256),
+            (bytes.len() as u64, sha256_hex(&bytes))
+        );
+        // Dropped unfinished, a buffered file leaves nothing behind.
+        let mut t = TempFile::create(&d.join("c.bin")).unwrap();
+        t.write_all(b"never written").unwrap();
+        drop(t);
+        assert_eq!(fs::read_dir(&d).unwrap().count(), 1);
         fs::remove_dir_all(&d).unwrap();
     }
 
