@@ -265,6 +265,57 @@ fn write_parquet_temp(
     }
 }
 
+/// Write a checkpoint chunk file (samples or trajectories) into a temporary file for
+/// `path` (not yet fsynced or renamed): uncompressed, one row group, no column statistics
+/// and plain encoding for the numeric columns. Nothing reads a chunk's statistics (the
+/// assembly reads every chunk whole), and polars' default per column and chunk (min/max
+/// statistics, a cardinality estimate then a trial dictionary for every float column,
+/// which never pays for continuous inputs) cost 15-28 % of a run's CPU (issue 12). The
+/// string columns (`block`, `status`, `reason`: a few distinct values) keep polars'
+/// dictionary encoding. The values read back are the same, so the assembled files do
+/// not change.
+fn write_chunk_temp(path: &Path, df: &mut DataFrame) -> io::Result<TempFile> {
+    use polars_arrow::datatypes::PhysicalType as Pt;
+    use polars_parquet::write::{
+        CompressionOptions, Encoding, FileWriter, StatisticsOptions, Version, WriteOptions,
+        row_group_iter,
+    };
+    let mut tmp = TempFile::create(path)?;
+    df.rechunk_mut();
+    let schema = df.schema().to_arrow(CompatLevel::newest());
+    let encodings: Vec<Vec<Encoding>> = schema
+        .iter_values()
+        .map(|f| match f.dtype.to_physical_type() {
+            Pt::Primitive(_) => vec![Encoding::Plain],
+            _ => polars_parquet::write::get_dtype_encoding(&f.dtype),
+        })
+        .collect();
+    let options = WriteOptions {
+        statistics: StatisticsOptions::empty(),
+        version: Version::V1,
+        compression: CompressionOptions::Uncompressed,
+        data_page_size: None,
+    };
+    let r = (|| -> PolarsResult<()> {
+        let mut w = FileWriter::try_new(&mut tmp, schema, options)?;
+        let fields = w.parquet_schema().fields().to_vec();
+        for batch in df.iter_chunks(CompatLevel::newest(), false) {
+            let rows = batch.len() as u64;
+            if rows == 0 {
+                continue;
+            }
+            let rg = row_group_iter(batch, encodings.clone().into(), fields.clone(), options);
+            w.write(rows, rg)?;
+        }
+        w.end(None)?;
+        Ok(())
+    })();
+    match r {
+        Ok(()) => Ok(tmp),
+        Err(e) => Err(tmp.write_error(e)),
+    }
+}
+
 /// Write `bytes` to `path` atomically (`files::write_bytes_atomic`: a unique temporary
 /// file, fsync, rename).
 pub fn write_file_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
@@ -477,13 +528,13 @@ impl ChunkStore for ParquetChunkStore<'_> {
         if !self.study.run.trajectory_times.is_empty() {
             let mut t = trajectory_frame(self.study, self.model, ch)?;
             let p = traj_path(&self.dir, ch.index);
-            let mut tmp = write_parquet_temp(&p, &mut t, None, ParquetCompression::Uncompressed)?;
+            let mut tmp = write_chunk_temp(&p, &mut t)?;
             files.push((name(&p), tmp.finish()?));
             tmp.persist()?;
         }
         let mut df = chunk_frame(self.study, self.model, ch)?;
         let p = chunk_path(&self.dir, ch.index);
-        let mut tmp = write_parquet_temp(&p, &mut df, None, ParquetCompression::Uncompressed)?;
+        let mut tmp = write_chunk_temp(&p, &mut df)?;
         files.insert(0, (name(&p), tmp.finish()?));
         let record = ChunkRecord {
             chunk: ch.index,
