@@ -1497,3 +1497,149 @@ fn bundled_studies_say_when_outputs_are_physically_impossible() {
     // The a1 sweep of Fig. 2 has them (a1 <= 0.03) and says so.
     assert_eq!(said, vec!["fig2-a1-sweep".to_string()]);
 }
+
+/// `--threads 1` bounds every pool in the process (issue 12): while a run of a Saltelli
+/// study with local and Sobol' analyses goes on, its threads (`/proc/PID/task/*/comm`,
+/// sampled every few ms) never exceed main + 1 run worker (`grouser-0`) + 1 polars pool
+/// thread (`polars-N`) + polars' unmapping thread + the signal thread = 5. rayon's global
+/// pool (unnamed threads, which show the binary's name like main) must never start: the
+/// analyses run in the run's pool. Before the fix there were 8 on 2 cores (2 polars, 2
+/// global-pool threads); on a 1-core machine only the global-pool part can fail.
+#[test]
+fn threads_1_bounds_every_pool_including_the_analyses_and_polars() {
+    let tmp = TempDir::new("threads");
+    let study = tmp.join("threads.toml");
+    let sets = format!(
+        "[\"{}\", \"{}\"]",
+        s(&root().join("data/rovers/khm.toml")),
+        s(&root().join("data/soils/paper-table2.toml"))
+    );
+    fs::write(
+        &study,
+        format!(
+            r#"[study]
+name = "threads"
+seed = 3
+
+[model]
+name = "paper-2023"
+preset = "literal"
+
+[base]
+sets = {sets}
+
+[vary]
+s = {{ dist = "uniform", low = 0.05, high = 0.3 }}
+theta_en = {{ dist = "uniform", low = 0.07, high = 0.11 }}
+phi = {{ dist = "relative", spread = 0.1 }}
+k_x = {{ dist = "relative", spread = 0.1 }}
+
+[design]
+kind = "saltelli"
+n = 4096
+second_order = true
+base = "monte-carlo"
+
+[analysis]
+local = {{}}
+sobol = {{ bootstrap = 200, confidence = 0.95 }}
+"#
+        ),
+    )
+    .unwrap();
+    let mut cmd = Command::new(BIN);
+    cmd.args([
+        "run",
+        s(&study),
+        "--out",
+        s(&tmp.join("out")),
+        "--threads",
+        "1",
+    ])
+    .current_dir(tmp.path())
+    .stdin(Stdio::null())
+    .stdout(Stdio::null())
+    .stderr(Stdio::null());
+    for (var, _) in std::env::vars() {
+        if var.starts_with("SLURM_") || var == "POLARS_MAX_THREADS" || var == "RAYON_NUM_THREADS" {
+            cmd.env_remove(var);
+        }
+    }
+    /// Kills the run if an assertion fails while it goes on.
+    struct Kill(std::process::Child);
+    impl Drop for Kill {
+        fn drop(&mut self) {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+    let mut run = Kill(cmd.spawn().expect("run grouser"));
+    let child = &mut run.0;
+    let tasks = PathBuf::from(format!("/proc/{}/task", child.id()));
+    let numbered = |names: &[String], prefix: &str| {
+        names
+            .iter()
+            .filter(|n| {
+                n.strip_prefix(prefix)
+                    .is_some_and(|r| !r.is_empty() && r.bytes().all(|b| b.is_ascii_digit()))
+            })
+            .count()
+    };
+    let pid = child.id().to_string();
+    let mut kept: std::collections::HashMap<String, (String, Instant)> = Default::default();
+    let (mut samples, mut worst, mut saw_worker) = (0, Vec::new(), false);
+    while child.try_wait().unwrap().is_none() {
+        let threads: Vec<(String, String)> = fs::read_dir(&tasks)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .filter_map(|t| {
+                let comm = fs::read_to_string(t.path().join("comm")).ok()?;
+                Some((
+                    t.file_name().to_string_lossy().to_string(),
+                    comm.trim().to_string(),
+                ))
+            })
+            .collect();
+        if threads.is_empty() {
+            continue; // exited between try_wait and read_dir
+        }
+        samples += 1;
+        // A new thread shows its creator's name until it names itself (later under load):
+        // a thread counts under the name it has kept for 30 ms (tid -> (name, since)).
+        let now = Instant::now();
+        for (tid, n) in &threads {
+            let e = kept.entry(tid.clone()).or_insert((n.clone(), now));
+            if e.0 != *n {
+                *e = (n.clone(), now);
+            }
+        }
+        let settled = |tid: &String| now.duration_since(kept[tid].1) >= Duration::from_millis(30);
+        let names: Vec<String> = threads
+            .iter()
+            .filter(|(tid, _)| settled(tid))
+            .map(|(tid, _)| kept[tid].0.clone())
+            .collect();
+        let unnamed = threads
+            .iter()
+            .filter(|(tid, _)| *tid != pid && settled(tid) && kept[tid].0 == "grouser")
+            .count();
+        saw_worker |= numbered(&names, "grouser-") == 1;
+        assert!(
+            numbered(&names, "grouser-") <= 1
+                && numbered(&names, "polars-") <= 1
+                && unnamed == 0
+                && threads.len() <= 5,
+            "--threads 1 but these threads run at once: {threads:?}"
+        );
+        if names.len() > worst.len() {
+            worst = names;
+        }
+        std::thread::sleep(Duration::from_millis(3));
+    }
+    assert!(child.wait().unwrap().success());
+    assert!(
+        samples >= 20 && saw_worker,
+        "the run was sampled {samples} times (worker seen: {saw_worker}); most threads seen: {worst:?}"
+    );
+}

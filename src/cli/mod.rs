@@ -159,6 +159,15 @@ fn parse_shard(s: &str) -> Result<(u64, u64), String> {
 
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
+    let requested = match &cli.command {
+        Command::Run { threads, .. } => threads.map(|t| t as usize),
+        _ => None,
+    };
+    for (var, n) in grouser::runner::pool_env(requested) {
+        // SAFETY: no other thread exists yet (signals::install starts the first one), so
+        // nothing reads the environment while it changes.
+        unsafe { std::env::set_var(var, n) };
+    }
     signals::install();
     let r = match cli.command {
         Command::Run {

@@ -121,6 +121,7 @@ pub(super) fn cmd_run(
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(n_threads)
         .stack_size(WORKER_STACK)
+        .thread_name(|i| format!("grouser-{i}"))
         .build()
         .map_err(|e| Fail::runtime(format!("cannot start {n_threads} threads: {e}")))?;
     let (store, damaged) = pool.install(|| {
@@ -146,15 +147,18 @@ pub(super) fn cmd_run(
 
     let analysis_started = Instant::now();
     if shard.is_none() {
-        finish_outputs(
-            &study,
-            model.as_ref(),
-            &root,
-            std::slice::from_ref(&chunk_dir),
-            &plan,
-            &mut manifest,
-            &obs,
-        )?;
+        // The analyses run in the run's pool (--threads), not in rayon's global one.
+        pool.install(|| {
+            finish_outputs(
+                &study,
+                model.as_ref(),
+                &root,
+                std::slice::from_ref(&chunk_dir),
+                &plan,
+                &mut manifest,
+                &obs,
+            )
+        })?;
         if failed_total > 0 {
             let (st, re) = output::read_status_reason(&root.join("samples.parquet"))?;
             print!("{}", output::summary::failures(&st, &re));

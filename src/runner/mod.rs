@@ -413,6 +413,25 @@ fn thread_count_unclamped(requested: Option<usize>) -> usize {
         .unwrap_or(1)
 }
 
+/// The environment that bounds the pools grouser does not build itself to the run's
+/// thread count (`thread_count(requested)`): `POLARS_MAX_THREADS` (polars' own pool,
+/// sized from it when polars is first used) and `RAYON_NUM_THREADS` (rayon's global
+/// pool, used by commands without a pool of their own). Set it at the start of `main`,
+/// before any thread exists. A variable the user set to a smaller positive count is kept.
+pub fn pool_env(requested: Option<usize>) -> Vec<(&'static str, String)> {
+    let n = thread_count(requested);
+    ["POLARS_MAX_THREADS", "RAYON_NUM_THREADS"]
+        .into_iter()
+        .filter(|var| {
+            !std::env::var(var)
+                .ok()
+                .and_then(|v| v.trim().parse::<usize>().ok())
+                .is_some_and(|u| u > 0 && u <= n)
+        })
+        .map(|var| (var, n.to_string()))
+        .collect()
+}
+
 /// The design rows `rows` mapped to parameter values, without evaluating a model (for
 /// `grouser sample`, so that an external model can evaluate them). Rows whose derived
 /// parameters fail get the `derived_error` status.
