@@ -33,13 +33,38 @@ fn corpus() -> Vec<(PathBuf, String)> {
         for e in std::fs::read_dir(root().join(dir)).unwrap() {
             let p = e.unwrap().path();
             if p.extension().is_some_and(|x| x == "toml") {
-                let t = std::fs::read_to_string(&p).unwrap();
+                let t = shorten_traverses(&std::fs::read_to_string(&p).unwrap());
                 files.push((p, t));
             }
         }
     }
     files.sort();
     files
+}
+
+/// A rover study with its traverse shortened to 0.2 s before mutation: parsing evaluates
+/// and differentiates the base point (a traverse per parameter), which for a 10 s traverse
+/// costs ~0.6 s a case; the study paths, not long traverses, are what this test exercises
+/// (the rover's physics is tested in tests/rover.rs). Mutations may still change t_end.
+fn shorten_traverses(text: &str) -> String {
+    if !text.contains("name = \"rover\"") {
+        return text.to_string();
+    }
+    let mut out = String::with_capacity(text.len() + 16);
+    let mut has_t_end = false;
+    for line in text.lines() {
+        if line.trim_start().starts_with("t_end") {
+            out.push_str("t_end = 0.2");
+            has_t_end = true;
+        } else {
+            out.push_str(line);
+        }
+        out.push('\n');
+    }
+    if !has_t_end {
+        out = out.replacen("name = \"rover\"\n", "name = \"rover\"\nt_end = 0.2\n", 1);
+    }
+    out
 }
 
 const NUMBERS: &[&str] = &[
