@@ -1,7 +1,9 @@
 //! grouser's Parquet files read the same in pandas (pyarrow engine) and polars: builds (or
 //! reuses) the project's venv with `scripts/pyenv.sh`, runs two small studies, and runs
-//! `scripts/check_parquet.py` on their output directories. Nothing is skipped: if the venv
-//! cannot be created, the test fails with pyenv.sh's output.
+//! `scripts/check_parquet.py` on their output directories. Building the venv needs network
+//! once, so the tests are `#[ignore]`d in a plain `cargo test` (listed with the reason) and
+//! run by the full suite (`cargo test --release -- --include-ignored`): there nothing is
+//! skipped, and if the venv cannot be created the test fails with pyenv.sh's output.
 
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -99,6 +101,7 @@ fn check(py: &Path, dirs: &[&Path]) -> Output {
 }
 
 #[test]
+#[ignore = "needs network once: builds the Python venv from PyPI (scripts/pyenv.sh); the full suite runs it: cargo test --release -- --include-ignored (bash .ci/run)"]
 fn pandas_and_polars_read_grouser_files_alike() {
     let py = venv_python();
     let tmp = TempDir::new("interop");

@@ -1,11 +1,14 @@
 //! Bring-your-own-model check against SALib: `grouser sample` → NumPy model → `grouser
 //! analyze`, compared with SALib 1.6's `sobol.analyze` on the same rows (S1, ST, S2 to
-//! 1e-10). Creates the project's venv with `scripts/pyenv.sh`; fails loudly if it cannot.
+//! 1e-10). Creates the project's venv with `scripts/pyenv.sh` (network, once), so the
+//! tests are `#[ignore]`d in a plain `cargo test` and run by the full suite
+//! (`cargo test --release -- --include-ignored`), where they fail loudly if it cannot.
 
 use std::path::Path;
 use std::process::Command;
 
 #[test]
+#[ignore = "needs network once: builds the Python venv from PyPI (scripts/pyenv.sh); the full suite runs it: cargo test --release -- --include-ignored (bash .ci/run)"]
 fn grouser_matches_salib_on_the_same_design_and_outputs() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let venv = Command::new("bash")

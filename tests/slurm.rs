@@ -3,9 +3,11 @@
 //! asserts that it exits 0.
 //!
 //! The script starts the cluster itself (`start-local.sh` installs Slurm with apt when it is
-//! missing; that needs root, as in CI), so this test FAILS, never skips, when Slurm cannot
-//! be installed or started. It takes about 30-45 s; run it alone with
-//! `cargo test --release --test slurm`.
+//! missing; that needs root and network, as in CI), so the test is `#[ignore]`d: a plain
+//! `cargo test --release` lists it as ignored with the reason, and the full suite
+//! (`cargo test --release -- --include-ignored`, what `.ci/run` runs) runs it, where it
+//! FAILS, never skips, when Slurm cannot be installed or started. It takes about 30-45 s;
+//! run it alone with `cargo test --release --test slurm -- --include-ignored`.
 
 use std::io::{BufRead, BufReader, Read, Write};
 use std::path::Path;
@@ -31,6 +33,7 @@ fn pump(src: impl Read + Send + 'static, log: Arc<Mutex<Vec<String>>>) -> thread
 }
 
 #[test]
+#[ignore = "needs root and network: installs Slurm with apt and starts a local cluster; the full suite runs it: cargo test --release -- --include-ignored (bash .ci/run)"]
 fn slurm_integration() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let script = root.join("scripts/slurm/integration-test.sh");

@@ -192,11 +192,26 @@ dry=$(bash "$SCRIPT_DIR/submit.sh" "$STUDY" 4 --only 3,1,1 --chunk 512 --throttl
 # shellcheck disable=SC2016 # a literal $ARRAY_JOB in the dry-run text
 dry_ok() {
   grep -qF -- '--array=1\,3%2' <<<"$dry" &&
-    grep -qF -- 'SLURM_ARRAY_TASK_ID/4' <<<"$dry" &&
-    grep -qF -- '--chunk\ 512' <<<"$dry" &&
-    grep -qF -- '--dependency=afterok:"$ARRAY_JOB" --kill-on-invalid-dep=yes' <<<"$dry"
+    grep -qE -- "grouser\.sbatch run [^ ]+ [^ ]+ 4 [^ ]+/dry 512\)\$" <<<"$dry" &&
+    grep -qF -- '--dependency=afterok:"$ARRAY_JOB" --kill-on-invalid-dep=yes' <<<"$dry" &&
+    grep -qE -- "grouser\.sbatch merge [^ ]+ [^ ]+/dry\$" <<<"$dry"
 }
-check "submit.sh --dry-run --only 3,1,1 --chunk 512: --array=1,3%2, shard K/4, --chunk 512, afterok + kill-on-invalid-dep" dry_ok
+check "submit.sh --dry-run --only 3,1,1 --chunk 512: --array=1,3%2, shards of 4, chunk 512, afterok + kill-on-invalid-dep" dry_ok
+site=$(bash "$SCRIPT_DIR/submit.sh" "$STUDY" 4 --out "$WORK/dry" --account proj --qos=long --mem 2G \
+  --constraint avx2 --mail-type END,FAIL --mail-user me@example.org --time 1:00:00 \
+  --merge-cpus 2 --merge-mem 8G --merge-time 3:00:00 --module gcc/13 --setup "$WORK/setup.sh" \
+  --dry-run -- --exclusive --reservation=r1 2>&1) || true
+site_ok() {
+  local array merge
+  array=$(grep '^ARRAY_JOB=' <<<"$site") merge=$(grep -- '--dependency=' <<<"$site")
+  for o in --account=proj --qos=long --constraint=avx2 '--mail-type=END\,FAIL' --mail-user=me@example.org --exclusive --reservation=r1; do
+    grep -qF -- " $o " <<<"$array" && grep -qF -- " $o " <<<"$merge" || return 1
+  done
+  grep -qF -- ' --cpus-per-task=1 --mem=2G --time=1:00:00 ' <<<"$array" &&
+    grep -qF -- ' --cpus-per-task=2 --mem=8G --time=3:00:00 ' <<<"$merge" &&
+    grep -qF -- "GROUSER_MODULES=gcc/13 GROUSER_SETUP=$WORK/setup.sh" <<<"$site"
+}
+check "submit.sh passes --account/--qos/--constraint/--mail-*/-- options to both jobs, sizes the merge on its own, exports the setup hooks" site_ok
 rejects() { ! bash "$SCRIPT_DIR/submit.sh" "$@" --dry-run >/dev/null 2>&1; }
 bad_args_rejected() {
   rejects "$STUDY" 4 --only 4 && rejects "$STUDY" 4 --only 1,,2 && rejects "$STUDY" 4 --chunk 0
@@ -206,8 +221,10 @@ check "submit.sh rejects --only 4 for 4 shards, --only 1,,2 and --chunk 0" bad_a
 # ------------------------------------------------------------------ b. 4 shards + merge
 B=$WORK/sharded
 mkdir -p "$B"
-say "b. submit.sh studies/reference.toml 4 --out $B"
-if ! submit_in "$WORK" "$B" "$STUDY" 4 --out "$B"; then
+say "b. submit.sh studies/reference.toml 4 --out $B --setup setup.sh --merge-cpus 2"
+# The site hook: sourced at the start of every job (here it only leaves a mark).
+printf 'echo "${SLURM_ARRAY_TASK_ID:-merge}:${SLURM_CPUS_PER_TASK:-?}" >>%q\n' "$B/setup-ran" >"$WORK/setup.sh"
+if ! submit_in "$WORK" "$B" "$STUDY" 4 --out "$B" --setup "$WORK/setup.sh" --merge-cpus 2; then
   bad "b. submit.sh studies/reference.toml 4"
 else
   ok "b. submit.sh: array_job=$AJ merge_job=$MJ"
@@ -223,6 +240,8 @@ else
   threads_one() { local k; for k in 0 1 2 3; do grep -q ' threads=1 ' "$B/shards/shard-$k-of-4/run.log" || return 1; done; }
   check "b. each shard ran on 1 thread (SLURM_CPUS_PER_TASK=1, per run.log)" threads_one
   check "b. merged samples.parquet (and the other outputs) byte-identical to the unsharded run" same_outputs "$U" "$B"
+  check "b. the --setup file ran in each of the 4 shards (1 CPU) and in the merge (--merge-cpus 2)" \
+    test "$(sort "$B/setup-ran" 2>/dev/null | paste -sd, -)" = "0:1,1:1,2:1,3:1,merge:2"
 fi
 
 # ------------------------------------------------------------------ c. a failing shard

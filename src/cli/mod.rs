@@ -42,15 +42,24 @@ pub(crate) mod exit {
     pub const SIGTERM: u8 = 143;
 }
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 use common::Fail;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+/// `grouser --version`: the package version and the git commit it was built from
+/// (`build.rs`; `unknown` when built without git and without `GROUSER_GIT_COMMIT`).
+const VERSION: &str = concat!(
+    env!("CARGO_PKG_VERSION"),
+    " (commit ",
+    env!("GROUSER_GIT_COMMIT"),
+    ")"
+);
+
 #[derive(Parser)]
 #[command(
     name = "grouser",
-    version,
+    version = VERSION,
     about = "Design studies of wheeled rovers on deformable soil: terramechanics models, local and global sensitivity, Parquet results"
 )]
 struct Cli {
@@ -63,6 +72,7 @@ enum Command {
     /// Run a study: evaluate its design in parallel, checkpointing chunks, then write
     /// samples.parquet and the analyses the study asks for.
     Run {
+        /// The study file (TOML), e.g. studies/reference.toml.
         study: PathBuf,
         /// Output directory (default: the study's `output`).
         #[arg(long)]
@@ -89,22 +99,31 @@ enum Command {
     /// same figures as SVG files under RUN_DIR/figures/.
     Report { run_dir: PathBuf },
     /// Check study files without running them.
-    Validate { studies: Vec<PathBuf> },
+    Validate {
+        /// Study files to check (any number), e.g. studies/*.toml.
+        #[arg(required = true)]
+        studies: Vec<PathBuf>,
+    },
     /// Merge shard directories (or a folder holding shard-K-of-N folders) into OUT.
     Merge {
+        /// The run's output folder, where the merged files are written.
         #[arg(long)]
         out: PathBuf,
+        /// Shard folders (shard-K-of-N), or folders holding them (e.g. OUT/shards).
         dirs: Vec<PathBuf>,
     },
     /// Local sensitivity at the study's base point: ranked tables and local.parquet.
     Local {
+        /// The study file (TOML); its [base] is the point of the derivatives.
         study: PathBuf,
+        /// Output folder for local.parquet (default: the study's output).
         #[arg(long)]
         out: Option<PathBuf>,
     },
     /// Write a study's design as Parquet (parameters per row, no model evaluation), for an
     /// external model to evaluate.
     Sample {
+        /// The study file (TOML) whose design is written.
         study: PathBuf,
         /// Output file (default: OUT/design.parquet).
         #[arg(long)]
@@ -113,7 +132,9 @@ enum Command {
     /// Run a study's analyses on outputs produced by an external model: a Parquet file with
     /// a `sample` column and one numeric column per output.
     Analyze {
+        /// The study file (TOML) whose analyses are run.
         study: PathBuf,
+        /// The external model's outputs, one row per design sample.
         #[arg(long)]
         outputs: PathBuf,
         /// The design file written by `grouser sample`, checked against the study.
@@ -127,7 +148,9 @@ enum Command {
     /// study's [calibration] section): Levenberg-Marquardt within bounds, standard errors,
     /// correlations, residuals, and validation on other trials.
     Calibrate {
+        /// The study file (TOML) with a [calibration] section.
         study: PathBuf,
+        /// Output folder for the calibration tables (default: the study's output).
         #[arg(long)]
         out: Option<PathBuf>,
     },
@@ -136,6 +159,19 @@ enum Command {
         /// Write the Markdown report here (e.g. docs/paper-reproduction.md).
         #[arg(long)]
         write: Option<PathBuf>,
+    },
+    /// Print a shell completion script to stdout, e.g.
+    /// `grouser completions bash > ~/.local/share/bash-completion/completions/grouser`.
+    Completions {
+        /// The shell to complete for.
+        shell: clap_complete::Shell,
+    },
+    /// Print grouser's man page (roff) to stdout, e.g. `grouser man | man -l -`, or write
+    /// one page per command into a folder.
+    Man {
+        /// Write grouser.1 and grouser-COMMAND.1 into this folder instead of printing.
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
 }
 
@@ -200,6 +236,16 @@ pub fn main() -> ExitCode {
             design,
             out,
         } => analyze::cmd_analyze(&study, &outputs, design, out),
+        Command::Completions { shell } => {
+            clap_complete::generate(
+                shell,
+                &mut Cli::command(),
+                "grouser",
+                &mut std::io::stdout(),
+            );
+            Ok(exit::OK)
+        }
+        Command::Man { out } => man(out),
     };
     match r {
         Ok(code) => ExitCode::from(code),
@@ -207,5 +253,65 @@ pub fn main() -> ExitCode {
             eprintln!("{msg}");
             ExitCode::from(code)
         }
+    }
+}
+
+/// `grouser man`: the man page of grouser (stdout), or of every command (into a folder).
+fn man(out: Option<PathBuf>) -> Result<u8, Fail> {
+    let cmd = Cli::command();
+    match out {
+        None => {
+            clap_mangen::Man::new(cmd)
+                .render(&mut std::io::stdout())
+                .map_err(|e| Fail::runtime(format!("cannot write the man page: {e}")))?;
+        }
+        Some(dir) => {
+            grouser::output::files::create_dir_all(&dir)?;
+            clap_mangen::generate_to(cmd, &dir).map_err(|e| {
+                Fail::runtime(format!(
+                    "cannot write the man pages into {}: {e}",
+                    dir.display()
+                ))
+            })?;
+            eprintln!("wrote the man pages into {}", dir.display());
+        }
+    }
+    Ok(exit::OK)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every argument of every command says what it is (`--help`, the man page).
+    #[test]
+    fn every_argument_has_help() {
+        fn walk(cmd: &clap::Command, path: &str, missing: &mut Vec<String>) {
+            for a in cmd.get_arguments() {
+                let id = a.get_id().as_str();
+                if id == "help" || id == "version" {
+                    continue;
+                }
+                if a.get_help().is_none() && a.get_long_help().is_none() {
+                    missing.push(format!("{path} {id}"));
+                }
+            }
+            for sc in cmd.get_subcommands() {
+                if sc.get_about().is_none() {
+                    missing.push(format!("{path} {} (the command)", sc.get_name()));
+                }
+                walk(sc, &format!("{path} {}", sc.get_name()), missing);
+            }
+        }
+        let mut missing = Vec::new();
+        walk(&Cli::command(), "grouser", &mut missing);
+        assert!(missing.is_empty(), "arguments without help: {missing:?}");
+        Cli::command().debug_assert();
+    }
+
+    #[test]
+    fn version_names_the_commit() {
+        assert!(VERSION.starts_with(env!("CARGO_PKG_VERSION")));
+        assert!(VERSION.contains("(commit "), "{VERSION}");
     }
 }

@@ -1,0 +1,58 @@
+//! Build script: records the git commit the binary is built from, for `grouser --version`.
+//!
+//! `GROUSER_GIT_COMMIT` is the commit: taken from the environment at build time when set
+//! (packagers building from a source tarball), else from `git` in the source tree (with
+//! `-dirty` when tracked files differ from the commit), else `unknown`. A build never
+//! fails for want of git.
+
+use std::path::Path;
+use std::process::Command;
+
+fn git(args: &[&str]) -> Option<String> {
+    let out = Command::new("git")
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .ok()?;
+    if !out.status.success() {
+        return None;
+    }
+    Some(String::from_utf8_lossy(&out.stdout).trim().to_string())
+}
+
+fn main() {
+    println!("cargo:rerun-if-env-changed=GROUSER_GIT_COMMIT");
+    println!("cargo:rerun-if-changed=build.rs");
+    let commit = match std::env::var("GROUSER_GIT_COMMIT") {
+        Ok(c) if !c.trim().is_empty() => c.trim().to_string(),
+        _ => from_git().unwrap_or_else(|| "unknown".to_string()),
+    };
+    println!("cargo:rustc-env=GROUSER_GIT_COMMIT={commit}");
+}
+
+fn from_git() -> Option<String> {
+    // Only a repository whose top level is this package counts (not a parent folder's).
+    let top = git(&["rev-parse", "--show-toplevel"])?;
+    let here = Path::new(env!("CARGO_MANIFEST_DIR")).canonicalize().ok()?;
+    if Path::new(&top).canonicalize().ok()? != here {
+        return None;
+    }
+    let hash = git(&["rev-parse", "--short=12", "HEAD"])?;
+    // Rebuild when HEAD moves (a commit, a checkout) or the index changes; source edits
+    // rerun cargo's build anyway, and with it this script through `src`.
+    for p in ["HEAD", "index", "packed-refs"] {
+        if let Some(path) = git(&["rev-parse", "--path-format=absolute", "--git-path", p]) {
+            println!("cargo:rerun-if-changed={path}");
+        }
+    }
+    if let Some(r) = git(&["symbolic-ref", "-q", "HEAD"])
+        && let Some(path) = git(&["rev-parse", "--path-format=absolute", "--git-path", &r])
+    {
+        println!("cargo:rerun-if-changed={path}");
+    }
+    println!("cargo:rerun-if-changed=src");
+    let dirty = git(&["status", "--porcelain", "--untracked-files=no"])
+        .map(|s| !s.is_empty())
+        .unwrap_or(false);
+    Some(if dirty { format!("{hash}-dirty") } else { hash })
+}
