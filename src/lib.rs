@@ -4,7 +4,8 @@
 //! `model` (terramechanics models and test functions, pure), `sampling` (distributions and
 //! designs, pure and seeded), `analysis` (local and global sensitivity, pure), `study`
 //! (study files: the only module that knows TOML), `runner` (parallel deterministic
-//! evaluation, checkpoints, shards), `output` (Parquet: the only module that knows polars).
+//! evaluation, checkpoints, shards), `output` (Parquet files: with `tables`, the only
+//! modules that know polars), `tables` (CSV, `.npy` and Parquet by extension, as bytes).
 
 pub mod analysis;
 pub mod model;
@@ -14,3 +15,4 @@ pub mod report;
 pub mod runner;
 pub mod sampling;
 pub mod study;
+pub mod tables;

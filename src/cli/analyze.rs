@@ -1,10 +1,89 @@
-//! `grouser analyze`: run a study's analyses on outputs produced by an external model.
+//! `grouser analyze`: run a study's analyses on outputs produced by an external model
+//! (Parquet, CSV or `.npy`), on grouser's design or on one made by another tool (SALib's
+//! Saltelli sampler), into a folder of its own.
 
 use super::common::{Fail, check_memory, check_out, load, lock_folder};
 use super::exit;
 use grouser::output;
+use grouser::output::global::{DesignFile, OutputColumns};
 use grouser::runner;
+use grouser::study::{DesignSpec, Study};
 use std::path::{Path, PathBuf};
+
+/// The default output folder: `analyze-<outputs file stem>` inside the study's output, so
+/// that analysing outputs never overwrites a run's tables (nor another analysis').
+fn default_dir(study: &Study, outputs: &Path) -> PathBuf {
+    let stem = outputs
+        .file_stem()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_else(|| "outputs".into());
+    study.output.join(format!("analyze-{stem}"))
+}
+
+/// Whether `given` holds grouser's own design values (a CSV of them reads back exactly;
+/// a tool that rounds to 15 significant digits still counts).
+fn same_rows(given: &[Vec<f64>], ours: &[Vec<f64>]) -> bool {
+    given.len() == ours.len()
+        && given.iter().zip(ours).all(|(g, o)| {
+            g.len() == o.len()
+                && g.iter()
+                    .zip(o)
+                    .all(|(a, b)| (a - b).abs() <= 1e-14 * a.abs().max(b.abs()) + f64::MIN_POSITIVE)
+        })
+}
+
+/// A design from another tool: check it fits what the study declares.
+fn check_foreign(study: &Study, given: &[Vec<f64>], file: &Path) -> Result<(), Fail> {
+    let names: Vec<String> = study
+        .inputs
+        .iter()
+        .map(|i| study.registry.specs[i.param].key.to_string())
+        .collect();
+    let bad = |m: String| Fail::input(format!("--design {}: {m}", file.display()));
+    match &study.design {
+        DesignSpec::Saltelli { n, second_order } => {
+            let (group, n_groups) = match &study.groups {
+                Some(g) => (g.of_input.clone(), g.len()),
+                None => ((0..names.len()).collect(), names.len()),
+            };
+            grouser::sampling::foreign::check_saltelli_rows(
+                given,
+                &names,
+                *n as usize,
+                &group,
+                n_groups,
+                *second_order,
+            )
+            .map_err(bad)?;
+        }
+        DesignSpec::MonteCarlo { .. }
+        | DesignSpec::LatinHypercube { .. }
+        | DesignSpec::Sobol { .. }
+            if study.correlation.is_none() => {}
+        other => {
+            return Err(bad(format!(
+                "it is not grouser's design of this study, and a design from another tool is accepted for a saltelli design (SALib's row layout) or an independent random one (monte-carlo, latin-hypercube, sobol); this study's is {}{}",
+                other.kind(),
+                if study.correlation.is_some() {
+                    " with correlated inputs"
+                } else {
+                    ""
+                }
+            )));
+        }
+    }
+    for (inp, (col, name)) in study.inputs.iter().zip(given.iter().zip(&names)) {
+        let (lo, hi) = inp.dist.support();
+        if let Some(r) = col.iter().position(|v| *v < lo || *v > hi) {
+            return Err(bad(format!(
+                "row {r}: `{name}` = {} is outside the support [{lo}, {hi}] of its [vary] distribution ({}): the design does not sample this study's distributions",
+                col[r],
+                inp.dist.kind()
+            )));
+        }
+    }
+    Ok(())
+}
 
 pub(super) fn cmd_analyze(
     path: &Path,
@@ -15,38 +94,95 @@ pub(super) fn cmd_analyze(
     let study = load(path)?;
     let model = study.model.build();
     let design = study
-        .design
-        .build(study.inputs.len(), study.seed)
+        .build_design()
         .map_err(|e| Fail::input(format!("{}: {e}", path.display())))?;
-    if let Some(df) = design_file {
-        let md = output::read_metadata(&df).map_err(|e| Fail::input(format!("--design: {e}")))?;
-        let hash = md
-            .iter()
-            .find(|(k, _)| k == "grouser.study_hash")
-            .map(|(_, v)| v.clone())
-            .unwrap_or_default();
-        if hash != study.hash {
-            return Err(Fail::input(format!(
-                "{} was not written by `grouser sample {}` (study hash differs): regenerate the design",
-                df.display(),
-                path.display()
-            )));
-        }
-    }
     let rows = design.len() as usize;
     let cols = (study.registry.len() + 8) as u64;
     check_memory(design.len(), cols, "the analyses").map_err(Fail::input)?;
-    let (names, cols) = output::global::read_external_outputs(outputs, rows)
-        .map_err(|e| Fail::input(format!("--outputs: {e}")))?;
-    // Inputs are regenerated from the study (deterministic), not trusted from a file.
+    let kept: Vec<grouser::model::OutputSpec> =
+        study.outputs.iter().map(|&k| model.outputs()[k]).collect();
+    let mut ignore: Vec<String> = ["block", "status", "reason"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    for p in study.registry.specs {
+        ignore.push(p.key.to_string());
+        ignore.push(p.column());
+    }
+    let got = output::global::read_external_outputs(
+        outputs,
+        rows,
+        &OutputColumns {
+            outputs: &kept,
+            strict: study.model.is_external(),
+            ignore: &ignore,
+        },
+    )
+    .map_err(|e| Fail::input(format!("--outputs: {e}")))?;
+    let mut md_extra = vec![
+        (
+            "grouser.analyzed_outputs".to_string(),
+            outputs.display().to_string(),
+        ),
+        (
+            "grouser.analyzed_outputs_sha256".to_string(),
+            got.sha256.clone(),
+        ),
+    ];
+    // Inputs are regenerated from the study (deterministic), unless the design comes from
+    // another tool: then its rows are the inputs, once they are seen to fit the study.
     let ch = runner::sample_chunk(&study, design.as_ref(), 0, 0..design.len());
-    let inputs: Vec<Vec<f64>> = study
+    let mut inputs: Vec<Vec<f64>> = study
         .inputs
         .iter()
         .map(|i| ch.params[i.param].clone())
         .collect();
+    let mut foreign = false;
+    if let Some(df) = &design_file {
+        let read = output::global::read_design_file(df, &study)
+            .map_err(|e| Fail::input(format!("--design: {e}")))?;
+        let sha = match read {
+            DesignFile::Grouser { sha256 } => sha256,
+            DesignFile::Rows {
+                inputs: given,
+                sha256,
+            } => {
+                let n = given.first().map_or(0, |c| c.len());
+                if n != rows && !matches!(study.design, DesignSpec::Saltelli { .. }) {
+                    return Err(Fail::input(format!(
+                        "--design {}: {n} rows, but the study's {} design has {rows}",
+                        df.display(),
+                        study.design.kind()
+                    )));
+                }
+                if same_rows(&given, &inputs) {
+                    eprintln!("note: {} holds this study's own design", df.display());
+                } else {
+                    check_foreign(&study, &given, df)?;
+                    eprintln!(
+                        "note: {} is not grouser's design of this study: its rows are analysed as a {} design (the layout was checked)",
+                        df.display(),
+                        study.design.kind()
+                    );
+                    inputs = given;
+                    foreign = true;
+                }
+                sha256
+            }
+        };
+        md_extra.push(("grouser.analyzed_design".into(), df.display().to_string()));
+        md_extra.push(("grouser.analyzed_design_sha256".into(), sha));
+        md_extra.push((
+            "grouser.analyzed_design_source".into(),
+            if foreign { "another tool" } else { "grouser" }.into(),
+        ));
+    }
+    let cols = got.cols;
+    let names = got.names;
     let valid: Vec<bool> = (0..rows)
-        .map(|r| ch.status[r] == runner::STATUS_OK && cols.iter().all(|c| c[r].is_finite()))
+        .map(|r| {
+            (foreign || ch.status[r] == runner::STATUS_OK) && cols.iter().all(|c| c[r].is_finite())
+        })
         .collect();
     let ev = grouser::runner::analyze::Evaluated {
         inputs,
@@ -67,10 +203,11 @@ pub(super) fn cmd_analyze(
     for w in &res.warnings {
         eprintln!("warning: {w}");
     }
-    let dir = out.unwrap_or_else(|| study.output.clone());
+    let dir = out.unwrap_or_else(|| default_dir(&study, outputs));
     check_out(&dir, "the output folder")?;
     let _lock = lock_folder(&dir)?;
-    let md = output::study_metadata(&study, model.as_ref(), rows as u64);
+    let mut md = output::study_metadata(&study, model.as_ref(), rows as u64);
+    md.extend(md_extra);
     let files = output::global::write_global(&dir, &res, &md)?;
     let mut tabled: Vec<&str> = Vec::new();
     for n in &names {

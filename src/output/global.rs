@@ -289,59 +289,168 @@ pub fn write_global(
     Ok(written)
 }
 
-/// Outputs of an external model: a Parquet file with a `sample` column (integer, each
-/// design row exactly once) and one numeric column per output (null or NaN = failed).
-/// Returns the output names and the columns ordered by sample.
+/// What `read_external_outputs` read: the output names, their columns ordered by
+/// sample, and the file's SHA-256 (recorded in the analysis tables' metadata).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExternalOutputs {
+    pub names: Vec<String>,
+    pub cols: Vec<Vec<f64>>,
+    pub sha256: String,
+}
+
+/// How to match an outputs file's columns to a study.
+pub struct OutputColumns<'a> {
+    /// The study's outputs (the kept outputs of its model), in order: a `.npy` file holds
+    /// one column per output in this order.
+    pub outputs: &'a [crate::model::OutputSpec],
+    /// Only these outputs, each present (by key or by column name with unit), and nothing
+    /// else: an external model's declared outputs. Otherwise every numeric column is an
+    /// output, named as in the file.
+    pub strict: bool,
+    /// Columns that may be present and are not outputs (the design's own columns).
+    pub ignore: &'a [String],
+}
+
+/// Outputs of an external model, by the file's extension:
 ///
-/// Every column is checked before anything is read: `sample` must be an integer column;
+/// * Parquet or CSV (with a header line): a `sample` column (integer, each design row
+///   exactly once, in any order) and one numeric column per output (null, empty or NaN =
+///   failed); the design's own columns (`block`, `status`, `reason`, the parameters) may
+///   be there too and are ignored.
+/// * NumPy `.npy`: a 1-D array (one output) or a 2-D array with one column per output in
+///   the study's order; row i is design sample i.
+///
+/// Every column is checked before anything is used: `sample` must be an integer column;
 /// each other column must be a float or an integer column of at most 32 bits or 64 bits
 /// (converted to f64; integers beyond 2^53 are refused as not exactly representable).
 /// Any other column (strings, decimals, timestamps, 8- and 16-bit integers, ...) is an
 /// error naming the file and the column. Finite values so large that the estimators'
 /// sums of squares would overflow are refused too.
-pub fn read_external_outputs(path: &Path, rows: usize) -> io::Result<(Vec<String>, Vec<Vec<f64>>)> {
-    use polars::prelude::ArrowDataType as A;
+pub fn read_external_outputs(
+    path: &Path,
+    rows: usize,
+    want: &OutputColumns<'_>,
+) -> io::Result<ExternalOutputs> {
+    use crate::tables::{Format, decode_csv, decode_npy};
     let bad = |m: String| {
         io::Error::new(
             io::ErrorKind::InvalidData,
             format!("{}: {m}", path.display()),
         )
     };
-    let f = std::fs::File::open(path).map_err(|e| super::files::io_kind_at("open", path, e))?;
-    let mut reader = ParquetReader::new(f);
-    let schema = reader
-        .schema()
-        .map_err(|e| super::files::io_at("read the Parquet schema of", path, e))?;
-    let mut sample_seen = false;
-    for (name, field) in schema.iter() {
-        let dt = field.dtype();
-        if name.as_str() == "sample" {
-            sample_seen = true;
-            if !matches!(dt, A::Int32 | A::Int64 | A::UInt32 | A::UInt64) {
-                return Err(bad(format!(
-                    "column `sample` is {dt:?}: it must be an integer column (32 or 64 bits) of design row numbers"
-                )));
-            }
-            continue;
-        }
-        if !matches!(
-            dt,
-            A::Float32 | A::Float64 | A::Int32 | A::Int64 | A::UInt32 | A::UInt64
-        ) {
+    let format = Format::of(path).map_err(|m| io::Error::new(io::ErrorKind::InvalidData, m))?;
+    let bytes = std::fs::read(path).map_err(|e| super::files::io_kind_at("read", path, e))?;
+    let sha256 = super::files::sha256_hex(&bytes);
+    // sqrt(MAX / (4 n)): sums of n products of two centred values stay finite.
+    let limit = (f64::MAX / (4.0 * rows.max(1) as f64)).sqrt();
+    let check_range = |name: &str, v: &[f64]| -> io::Result<()> {
+        if let Some(x) = v.iter().find(|x| x.is_finite() && x.abs() > limit) {
             return Err(bad(format!(
-                "column `{name}` is {dt:?}: outputs must be float or integer (32/64-bit) columns; convert it to float64, or drop it if it is not an output"
+                "column `{name}` holds {x:e}: values beyond ±{limit:.1e} overflow the variance of {rows} rows (every index would be inf or 0): rescale the column"
             )));
         }
-    }
-    if !sample_seen {
+        Ok(())
+    };
+    let df = match format {
+        Format::Npy => {
+            let a = decode_npy(&bytes).map_err(bad)?;
+            let keys: Vec<&str> = want.outputs.iter().map(|o| o.key).collect();
+            if a.rows != rows {
+                return Err(bad(format!(
+                    "{} rows, but the design has {rows}: give one row per design sample, in sample order",
+                    a.rows
+                )));
+            }
+            if a.cols != keys.len() {
+                return Err(bad(format!(
+                    "{} column(s), but the study has {} output(s) ({}): a .npy of outputs holds one column per output, in that order",
+                    a.cols,
+                    keys.len(),
+                    keys.join(", ")
+                )));
+            }
+            let cols: Vec<Vec<f64>> = (0..a.cols).map(|j| a.column(j)).collect();
+            for (k, c) in keys.iter().zip(&cols) {
+                check_range(k, c)?;
+            }
+            return Ok(ExternalOutputs {
+                names: keys.iter().map(|k| k.to_string()).collect(),
+                cols,
+                sha256,
+            });
+        }
+        Format::Parquet => {
+            use polars::prelude::ArrowDataType as A;
+            let mut reader = ParquetReader::new(std::io::Cursor::new(bytes));
+            let schema = reader
+                .schema()
+                .map_err(|e| super::files::io_at("read the Parquet schema of", path, e))?;
+            for (name, field) in schema.iter() {
+                let dt = field.dtype();
+                if want.ignore.iter().any(|c| c == name.as_str()) {
+                    continue;
+                }
+                if name.as_str() == "sample" {
+                    if !matches!(dt, A::Int32 | A::Int64 | A::UInt32 | A::UInt64) {
+                        return Err(bad(format!(
+                            "column `sample` is {dt:?}: it must be an integer column (32 or 64 bits) of design row numbers"
+                        )));
+                    }
+                    continue;
+                }
+                if !matches!(
+                    dt,
+                    A::Float32 | A::Float64 | A::Int32 | A::Int64 | A::UInt32 | A::UInt64
+                ) {
+                    return Err(bad(format!(
+                        "column `{name}` is {dt:?}: outputs must be float or integer (32/64-bit) columns; convert it to float64, or drop it if it is not an output"
+                    )));
+                }
+            }
+            reader
+                .finish()
+                .map_err(|e| super::files::io_at("read the Parquet file", path, e))?
+        }
+        Format::Csv => {
+            let df = decode_csv(bytes).map_err(bad)?;
+            for c in df.columns() {
+                let name = c.name().as_str();
+                if want.ignore.iter().any(|i| i == name) {
+                    continue;
+                }
+                let dt = c.dtype();
+                let ok = if name == "sample" {
+                    dt.is_integer()
+                } else {
+                    matches!(
+                        dt,
+                        DataType::Float32
+                            | DataType::Float64
+                            | DataType::Int32
+                            | DataType::Int64
+                            | DataType::UInt32
+                            | DataType::UInt64
+                    )
+                };
+                if !ok {
+                    return Err(bad(format!(
+                        "column `{name}` is {dt}: {}",
+                        if name == "sample" {
+                            "it must hold the design's row numbers (integers)"
+                        } else {
+                            "outputs must be numbers (empty or NaN for a failed sample); fix or drop the column"
+                        }
+                    )));
+                }
+            }
+            df
+        }
+    };
+    let Ok(sample) = df.column("sample") else {
         return Err(bad(
             "no `sample` column: add the design's sample index to every row".into(),
         ));
-    }
-    let df = reader
-        .finish()
-        .map_err(|e| super::files::io_at("read the Parquet file", path, e))?;
-    let sample = df.column("sample").map_err(pl)?;
+    };
     if df.height() != rows {
         return Err(bad(format!(
             "{} rows, but the design has {rows}: give one row per design sample",
@@ -360,13 +469,11 @@ pub fn read_external_outputs(path: &Path, rows: usize) -> io::Result<(Vec<String
         }
         order[s as usize] = pos;
     }
-    // sqrt(MAX / (4 n)): sums of n products of two centred values stay finite.
-    let limit = (f64::MAX / (4.0 * rows.max(1) as f64)).sqrt();
     let mut names = Vec::new();
     let mut cols = Vec::new();
     for c in df.columns() {
         let name = c.name().to_string();
-        if name == "sample" {
+        if name == "sample" || want.ignore.contains(&name) {
             continue;
         }
         if matches!(c.dtype(), DataType::Int64 | DataType::UInt64) {
@@ -385,16 +492,178 @@ pub fn read_external_outputs(path: &Path, rows: usize) -> io::Result<(Vec<String
             .iter()
             .map(|x| x.unwrap_or(f64::NAN))
             .collect();
-        if let Some(x) = v.iter().find(|x| x.is_finite() && x.abs() > limit) {
-            return Err(bad(format!(
-                "column `{name}` holds {x:e}: values beyond ±{limit:.1e} overflow the variance of {rows} rows (every index would be inf or 0): rescale the column"
-            )));
-        }
+        check_range(&name, &v)?;
         names.push(name);
         cols.push(order.iter().map(|&p| v[p]).collect());
+    }
+    if want.strict {
+        // Exactly the declared outputs, found by key or by column name with unit.
+        let mut picked_names = Vec::new();
+        let mut picked = Vec::new();
+        let mut used = vec![false; names.len()];
+        for o in want.outputs {
+            let col = o.column();
+            match names.iter().position(|n| n == o.key || *n == col) {
+                Some(i) => {
+                    used[i] = true;
+                    picked_names.push(o.key.to_string());
+                    picked.push(std::mem::take(&mut cols[i]));
+                }
+                None => {
+                    return Err(bad(format!(
+                        "no column for the output `{}` (a column `{}` or `{col}`): the study's outputs are {}",
+                        o.key,
+                        o.key,
+                        want.outputs
+                            .iter()
+                            .map(|o| o.key)
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    )));
+                }
+            }
+        }
+        if let Some(i) = used.iter().position(|u| !u) {
+            return Err(bad(format!(
+                "column `{}` is neither an output of the study ({}) nor a column of its design: declare it under [model] outputs, or drop it",
+                names[i],
+                want.outputs
+                    .iter()
+                    .map(|o| o.key)
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )));
+        }
+        return Ok(ExternalOutputs {
+            names: picked_names,
+            cols: picked,
+            sha256,
+        });
     }
     if names.is_empty() {
         return Err(bad("no numeric output columns besides `sample`".into()));
     }
-    Ok((names, cols))
+    Ok(ExternalOutputs {
+        names,
+        cols,
+        sha256,
+    })
+}
+
+/// What an `analyze --design` file turned out to be.
+#[derive(Debug, Clone, PartialEq)]
+pub enum DesignFile {
+    /// A Parquet design written by `grouser sample` for this very study (its metadata's
+    /// study hash matches): the rows are regenerated from the study.
+    Grouser { sha256: String },
+    /// Rows from elsewhere (a CSV or `.npy` design, SALib's sampler, a Parquet file
+    /// without grouser's metadata): each varied input's values, in the study's order (an external model's [inputs] order).
+    Rows {
+        inputs: Vec<Vec<f64>>,
+        sha256: String,
+    },
+}
+
+/// Read an `analyze --design` file by its extension. CSV and Parquet name the inputs'
+/// columns (by key, e.g. `w_w`, or with the unit, `w_w_m`); a `.npy` holds either the
+/// varied inputs in the study's order (an external model's [inputs] order) (SALib's `X`) or every parameter in registry order (what
+/// `grouser sample --out design.npy` writes).
+pub fn read_design_file(path: &Path, study: &Study) -> io::Result<DesignFile> {
+    use crate::tables::{Format, decode_csv, decode_npy, decode_parquet};
+    let bad = |m: String| {
+        io::Error::new(
+            io::ErrorKind::InvalidData,
+            format!("{}: {m}", path.display()),
+        )
+    };
+    let format = Format::of(path).map_err(|m| io::Error::new(io::ErrorKind::InvalidData, m))?;
+    let bytes = std::fs::read(path).map_err(|e| super::files::io_kind_at("read", path, e))?;
+    let sha256 = super::files::sha256_hex(&bytes);
+    let varied: Vec<&crate::params::ParamSpec> = study
+        .inputs
+        .iter()
+        .map(|i| &study.registry.specs[i.param])
+        .collect();
+    let df = match format {
+        Format::Npy => {
+            let a = decode_npy(&bytes).map_err(bad)?;
+            let pick: Vec<usize> = if a.cols == varied.len() {
+                (0..a.cols).collect()
+            } else if a.cols == study.registry.len() {
+                study.inputs.iter().map(|i| i.param).collect()
+            } else {
+                return Err(bad(format!(
+                    "{} column(s): a .npy design holds the {} varied inputs in this order ({}), or all {} parameters in the model's order",
+                    a.cols,
+                    varied.len(),
+                    varied.iter().map(|p| p.key).collect::<Vec<_>>().join(", "),
+                    study.registry.len()
+                )));
+            };
+            return Ok(DesignFile::Rows {
+                inputs: pick.iter().map(|&j| a.column(j)).collect(),
+                sha256,
+            });
+        }
+        Format::Parquet => {
+            let md = super::read_metadata(path)?;
+            if let Some((_, hash)) = md.iter().find(|(k, _)| k == "grouser.study_hash") {
+                if *hash != study.hash {
+                    return Err(bad(format!(
+                        "was not written by `grouser sample {}` (study hash differs): regenerate the design",
+                        study.file.display()
+                    )));
+                }
+                return Ok(DesignFile::Grouser { sha256 });
+            }
+            decode_parquet(bytes).map_err(bad)?
+        }
+        Format::Csv => decode_csv(bytes).map_err(bad)?,
+    };
+    let mut inputs = Vec::new();
+    for p in &varied {
+        let col = p.column();
+        let Some(c) = df.column(p.key).ok().or_else(|| df.column(&col).ok()) else {
+            return Err(bad(format!(
+                "no column for the varied input `{}` (`{}` or `{col}`)",
+                p.key, p.key
+            )));
+        };
+        if !c.dtype().is_primitive_numeric() {
+            return Err(bad(format!(
+                "column `{}` is {}, not numbers",
+                c.name(),
+                c.dtype()
+            )));
+        }
+        let f = c.cast(&DataType::Float64).map_err(pl)?;
+        let v: Vec<f64> = f
+            .f64()
+            .map_err(pl)?
+            .iter()
+            .map(|x| x.unwrap_or(f64::NAN))
+            .collect();
+        if let Some(r) = v.iter().position(|x| !x.is_finite()) {
+            return Err(bad(format!(
+                "column `{}` has no finite value in row {r}: a design gives every input a value",
+                c.name()
+            )));
+        }
+        inputs.push(v);
+    }
+    if df.column("sample").is_ok() {
+        // Rows in sample order, as the outputs are.
+        let s = df
+            .column("sample")
+            .map_err(pl)?
+            .cast(&DataType::Int64)
+            .map_err(pl)?;
+        let s: Vec<Option<i64>> = s.i64().map_err(pl)?.iter().collect();
+        if s.iter().enumerate().any(|(i, v)| *v != Some(i as i64)) {
+            return Err(bad(
+                "its `sample` column is not 0, 1, 2, ... in order: give the design's rows in sample order".into(),
+            ));
+        }
+    }
+    Ok(DesignFile::Rows { inputs, sha256 })
 }

@@ -58,6 +58,13 @@ pub fn study_json(study: &Study, model: &dyn Model, rows: u64) -> serde_json::Va
         e.insert("base".into(), num(study.base.values[i]));
         let role = if let Some(inp) = study.inputs.iter().find(|x| x.param == i) {
             e.insert("distribution".into(), distribution_json(&inp.dist));
+            // `unit = "mm"` under [vary]: the distribution above is in SI, converted once.
+            if let Some((u, factor)) = &inp.given_unit {
+                e.insert(
+                    "given_unit".into(),
+                    json!({"unit": u, "factor_to_si": num(*factor)}),
+                );
+            }
             "varied"
         } else if let Some(d) = study.derived.iter().find(|d| d.param == i) {
             e.insert("expression".into(), d.expr.clone().into());
@@ -138,6 +145,23 @@ fn distribution_json(d: &crate::sampling::distributions::Distribution) -> serde_
         }
         D::DiscreteUniform { low, high } => {
             json!({"dist": "discrete-uniform", "low": low, "high": high})
+        }
+        D::Beta {
+            alpha,
+            beta,
+            low,
+            high,
+        } => {
+            json!({"dist": "beta", "alpha": f(alpha), "beta": f(beta), "low": f(low), "high": f(high)})
+        }
+        D::LogUniform { low, high } => {
+            json!({"dist": "log-uniform", "low": f(low), "high": f(high)})
+        }
+        D::Weibull { shape, scale } => {
+            json!({"dist": "weibull", "shape": f(shape), "scale": f(scale)})
+        }
+        D::Empirical(ref e) => {
+            json!({"dist": "empirical", "source": e.source, "values": e.sorted.len()})
         }
     }
 }
@@ -599,11 +623,13 @@ fn stream_chunks<'t>(
     tmp: &'t mut TempFile,
 ) -> Result<u64, AsmError> {
     let mut sink = Some(tmp);
-    let mut writer: Option<BatchedWriter<&'t mut TempFile>> = None;
+    let mut writer: Option<polars::io::parquet::write::BatchedWriter<&'t mut TempFile>> = None;
     let mut pending: Option<DataFrame> = None;
     let mut rows = 0u64;
     let mut flush = |df: &mut DataFrame,
-                     writer: &mut Option<BatchedWriter<&'t mut TempFile>>|
+                     writer: &mut Option<
+        polars::io::parquet::write::BatchedWriter<&'t mut TempFile>,
+    >|
      -> Result<(), PolarsError> {
         if writer.is_none() {
             *writer = Some(
@@ -893,8 +919,40 @@ pub fn write_design(
     ch: &ChunkResult,
 ) -> io::Result<()> {
     let mut df = chunk_frame(study, model, ch)?;
-    let md = study_metadata_with_text(study, model, ch.status.len() as u64);
-    write_atomic(path, &mut df, Some(md))
+    match crate::tables::Format::of(path)
+        .map_err(|m| io::Error::new(io::ErrorKind::InvalidInput, m))?
+    {
+        crate::tables::Format::Parquet => {
+            let md = study_metadata_with_text(study, model, ch.status.len() as u64);
+            write_atomic(path, &mut df, Some(md))
+        }
+        // The same columns as the Parquet design (no metadata: CSV has no place for it).
+        crate::tables::Format::Csv => {
+            let bytes = crate::tables::encode_csv(&mut df).map_err(|e| io_at("encode", path, e))?;
+            write_bytes_atomic(path, &bytes)
+        }
+        // The parameters only (every parameter of the model, in registry order: for an
+        // external model the [inputs] order), one row per sample: a float64 array.
+        crate::tables::Format::Npy => {
+            let rows = ch.status.len();
+            let cols = ch.params.len();
+            let mut data = Vec::with_capacity(rows * cols);
+            for r in 0..rows {
+                data.extend(ch.params.iter().map(|c| c[r]));
+            }
+            write_bytes_atomic(path, &crate::tables::encode_npy(rows, cols, &data))
+        }
+    }
+}
+
+/// Write `bytes` to `path` atomically (temporary file, fsync, rename).
+pub fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
+    use std::io::Write as _;
+    let mut tmp = TempFile::create(path)?;
+    if let Err(e) = tmp.write_all(bytes) {
+        return Err(tmp.write_error(e));
+    }
+    tmp.commit().map(|_| ())
 }
 
 /// Write a small table of string, unsigned-integer and float columns (in that order) with
