@@ -159,6 +159,7 @@ fn pandas_and_polars_read_grouser_files_alike() {
 /// The README's notebook recipes (scripts/examples/*.py) run as written against a fresh
 /// run, and the matplotlib figure is written.
 #[test]
+#[ignore = "needs network once: builds the Python venv from PyPI (scripts/pyenv.sh); the full suite runs it: cargo test --release -- --include-ignored (bash .ci/run)"]
 fn notebook_examples_run_against_a_fresh_run() {
     let py = venv_python();
     let tmp = TempDir::new("examples");
@@ -193,5 +194,32 @@ fn notebook_examples_run_against_a_fresh_run() {
         size > 10_000,
         "{} is missing or empty ({size} bytes)",
         png.display()
+    );
+}
+
+/// `scripts/examples/external/external_wheel.py`: an external model (NumPy) driven end to end
+/// through `grouser sample` (CSV, .npy) and `grouser analyze`, as a user would.
+#[test]
+#[ignore = "needs network once: builds the Python venv from PyPI (scripts/pyenv.sh); the full suite runs it: cargo test --release -- --include-ignored (bash .ci/run)"]
+fn external_model_example_runs_end_to_end() {
+    let py = venv_python();
+    let tmp = TempDir::new("external");
+    let o = Command::new(&py)
+        .arg(root().join("scripts/examples/external/external_wheel.py"))
+        .arg(BIN)
+        .arg(&tmp.0)
+        .current_dir(root())
+        .stdin(Stdio::null())
+        .output()
+        .expect("run external_wheel.py");
+    assert!(
+        o.status.success(),
+        "external_wheel.py failed:\n{}",
+        text(&o)
+    );
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("external model example: ok"),
+        "{}",
+        text(&o)
     );
 }

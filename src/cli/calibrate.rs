@@ -16,6 +16,7 @@ const NOT_IDENTIFIED: u8 = super::exit::FAILED_SAMPLES;
 
 pub(super) fn cmd_calibrate(path: &Path, out: Option<PathBuf>) -> Result<u8, Fail> {
     let study = load(path)?;
+    super::common::refuse_external(&study, path, "calibrate")?;
     let spec = study.calibration.clone().ok_or_else(|| {
         Fail(
             2,

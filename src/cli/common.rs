@@ -41,6 +41,20 @@ pub(super) fn load(path: &Path) -> Result<Study, Fail> {
     })
 }
 
+/// `run`, `local` and `calibrate` evaluate the model: refuse an external one (exit 2),
+/// saying what to do instead.
+pub(super) fn refuse_external(study: &Study, path: &Path, command: &str) -> Result<(), Fail> {
+    if study.model.is_external() {
+        return Err(Fail::input(format!(
+            "{}: `grouser {command}` evaluates the model, and this study's model is external (evaluated outside grouser): write its design with `grouser sample {} --out design.csv` (or .parquet, .npy), evaluate it, then `grouser analyze {} --outputs outputs.csv`",
+            path.display(),
+            path.display(),
+            path.display()
+        )));
+    }
+    Ok(())
+}
+
 /// An output folder given on the command line or in a study must name a folder.
 pub(super) fn check_out(dir: &Path, what: &str) -> Result<(), Fail> {
     if dir.as_os_str().is_empty() {

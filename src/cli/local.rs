@@ -10,6 +10,7 @@ use std::path::{Path, PathBuf};
 
 pub(super) fn cmd_local(path: &Path, out: Option<PathBuf>) -> Result<u8, Fail> {
     let study = load(path)?;
+    super::common::refuse_external(&study, path, "local")?;
     let model = study.model.build();
     let opts = study.analyses.local.clone().unwrap_or_default();
     let r = local_analysis(

@@ -40,6 +40,7 @@ pub(super) fn cmd_run(
     report: bool,
 ) -> Result<u8, Fail> {
     let study = load(path)?;
+    super::common::refuse_external(&study, path, "run")?;
     let model = study.model.build();
     if matches!(study.design, grouser::study::DesignSpec::Local) && study.analyses.local.is_none() {
         let fix = if study.calibration.is_some() {
@@ -57,15 +58,12 @@ pub(super) fn cmd_run(
     }
     let root = out.clone().unwrap_or_else(|| study.output.clone());
     check_out(&root, "the output folder")?;
-    let design = study
-        .design
-        .build(study.inputs.len(), study.seed)
-        .map_err(|e| {
-            Fail::input(format!(
-                "{}: the design cannot be built: {e}",
-                path.display()
-            ))
-        })?;
+    let design = study.build_design().map_err(|e| {
+        Fail::input(format!(
+            "{}: the design cannot be built: {e}",
+            path.display()
+        ))
+    })?;
     let dir = match shard {
         Some((k, n)) => root.join("shards").join(format!("shard-{k}-of-{n}")),
         None => root.clone(),

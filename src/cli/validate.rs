@@ -15,11 +15,7 @@ pub(super) fn cmd_validate(studies: &[PathBuf]) -> Result<u8, Fail> {
         match load(p) {
             Ok(s) => {
                 let model = s.model.build();
-                let d = s
-                    .design
-                    .build(s.inputs.len(), s.seed)
-                    .map(|d| d.len())
-                    .unwrap_or(0);
+                let d = s.build_design().map(|d| d.len()).unwrap_or(0);
                 println!(
                     "{}: ok ({} model, {} design, {} varied, {} derived, {d} rows)",
                     p.display(),

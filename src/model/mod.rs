@@ -5,6 +5,7 @@
 //! (in its registry's order) into a vector of outputs, or explains why the point is outside
 //! the model's domain.
 
+pub mod external;
 pub mod paper;
 pub mod quadrature;
 pub mod rover;

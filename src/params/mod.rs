@@ -44,6 +44,8 @@ pub enum Domain {
     ClosedOpen(f64, f64),
     /// lo < x ≤ hi.
     OpenClosed(f64, f64),
+    /// lo ≤ x ≤ hi.
+    Closed(f64, f64),
     /// An integer x ≥ lo.
     IntegerAtLeast(i64),
 }
@@ -61,6 +63,7 @@ impl Domain {
             Domain::Open(lo, hi) => lo < x && x < hi,
             Domain::ClosedOpen(lo, hi) => lo <= x && x < hi,
             Domain::OpenClosed(lo, hi) => lo < x && x <= hi,
+            Domain::Closed(lo, hi) => lo <= x && x <= hi,
             Domain::IntegerAtLeast(lo) => x.fract() == 0.0 && x >= lo as f64,
         }
     }
@@ -80,9 +83,10 @@ impl Domain {
         match *self {
             Domain::Real => (f64::NEG_INFINITY, f64::INFINITY),
             Domain::Positive | Domain::NonNegative => (0.0, f64::INFINITY),
-            Domain::Open(lo, hi) | Domain::ClosedOpen(lo, hi) | Domain::OpenClosed(lo, hi) => {
-                (lo, hi)
-            }
+            Domain::Open(lo, hi)
+            | Domain::ClosedOpen(lo, hi)
+            | Domain::OpenClosed(lo, hi)
+            | Domain::Closed(lo, hi) => (lo, hi),
             Domain::IntegerAtLeast(lo) => (lo as f64, f64::INFINITY),
         }
     }
@@ -97,7 +101,7 @@ impl Domain {
 
     /// Whether the upper end of the interval is excluded from the domain.
     pub fn upper_open(&self) -> bool {
-        !matches!(self, Domain::OpenClosed(..))
+        !matches!(self, Domain::OpenClosed(..) | Domain::Closed(..))
     }
 
     /// Whether only integers are allowed.
@@ -115,6 +119,7 @@ impl fmt::Display for Domain {
             Domain::Open(lo, hi) => write!(f, "in ({lo}, {hi})"),
             Domain::ClosedOpen(lo, hi) => write!(f, "in [{lo}, {hi})"),
             Domain::OpenClosed(lo, hi) => write!(f, "in ({lo}, {hi}]"),
+            Domain::Closed(lo, hi) => write!(f, "in [{lo}, {hi}]"),
             Domain::IntegerAtLeast(lo) => write!(f, "an integer >= {lo}"),
         }
     }
@@ -131,6 +136,8 @@ pub enum Group {
     Test,
     /// Operating conditions of a traverse: drive commands and the initial state.
     Operation,
+    /// Inputs of an external model, named by the study (`[inputs]`).
+    External,
 }
 
 /// One parameter of a model.

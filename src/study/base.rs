@@ -50,13 +50,24 @@ pub(super) fn parse(
     src: &mut Source<'_>,
     top: &mut Table<'_, '_>,
     path: &Path,
-    study_dir: &Path,
     registry: Registry,
     hasher: &mut Sha256,
     extra_diags: &mut Vec<Diagnostic>,
     wheels: &mut Vec<(u64, std::ops::Range<usize>, String)>,
+    external: Option<&[(usize, f64)]>,
 ) -> Option<ParamSet> {
+    let study_dir = path.parent().unwrap_or(Path::new("."));
     let mut entries: Vec<(String, f64, Option<f64>, String)> = Vec::new();
+    // An external model's nominal values (`value = ...` under [inputs]); [base] is
+    // optional, and inputs without a value are filled after [vary] (`fill_external`).
+    for &(i, v) in external.unwrap_or_default() {
+        entries.push((
+            registry.specs[i].key.to_string(),
+            v,
+            None,
+            format!("{}:[inputs]", path.display()),
+        ));
+    }
     let mut base_span = 0..0;
     // A set file that cannot be read or parsed is reported once; the parameters it would
     // have provided are then not reported as missing one by one.
@@ -134,13 +145,16 @@ pub(super) fn parse(
             }
         }
         t.finish(src, &["sets", "values"]);
-    } else {
+    } else if external.is_none() {
         src.error(
             0..0,
             "base",
             "missing [base] section",
             "add [base] with sets = [\"../data/...\"] or values = { ... }",
         );
+    }
+    if external.is_some() {
+        return Some(external_base(registry, &entries));
     }
     match ParamSet::from_entries(registry, &entries) {
         Ok(b) => Some(b),
@@ -173,6 +187,72 @@ pub(super) fn parse(
                 }
             }
             None
+        }
+    }
+}
+
+/// An external model's base point from the entries given (NaN where none is: filled by
+/// `fill_external`). Later entries win, so [base] values override [inputs] values.
+fn external_base(registry: Registry, entries: &[(String, f64, Option<f64>, String)]) -> ParamSet {
+    let n = registry.len();
+    let mut b = ParamSet {
+        registry,
+        values: vec![f64::NAN; n],
+        uncertainty: vec![None; n],
+        provenance: vec![String::new(); n],
+    };
+    for (key, v, u, p) in entries {
+        if let Some(i) = registry.index(key) {
+            b.values[i] = *v;
+            b.uncertainty[i] = *u;
+            b.provenance[i] = p.clone();
+        }
+    }
+    b
+}
+
+/// Complete an external model's base point: a varied input without a value takes its
+/// distribution's median (recorded as such); an input neither varied, nor constant, nor
+/// derived, nor given a value is an error.
+pub(super) fn fill_external(
+    src: &mut Source<'_>,
+    top: &Table<'_, '_>,
+    base: &mut ParamSet,
+    inputs: &[super::Input],
+    constants: &[(usize, f64)],
+) {
+    let derived: Vec<String> = match top.table.get("derived").map(|v| v.get_ref()) {
+        Some(toml::de::DeValue::Table(t)) => {
+            t.iter().map(|(k, _)| k.get_ref().to_string()).collect()
+        }
+        _ => Vec::new(),
+    };
+    for i in 0..base.values.len() {
+        if !base.values[i].is_nan() {
+            continue;
+        }
+        let spec = base.registry.specs[i];
+        if let Some(inp) = inputs.iter().find(|x| x.param == i) {
+            base.values[i] = inp.dist.quantile(0.5);
+            base.provenance[i] = "median of its [vary] distribution".into();
+        } else if let Some(&(_, v)) = constants.iter().find(|c| c.0 == i) {
+            base.values[i] = v;
+        } else if derived.iter().any(|d| d == spec.key) {
+            base.values[i] = 0.0; // replaced by the expression at every point
+        } else {
+            let span = top.table.get("inputs").map(|v| v.span()).unwrap_or(0..0);
+            src.error(
+                span,
+                &format!("inputs.{}", spec.key),
+                format!(
+                    "input `{}` has no value: it is neither varied nor given one",
+                    spec.key
+                ),
+                format!(
+                    "vary it under [vary], or give it `value = ...` under [inputs] (unit {})",
+                    spec.unit
+                ),
+            );
         }
     }
 }

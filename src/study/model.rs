@@ -4,6 +4,7 @@
 use super::choice;
 use super::diag::{Source, Table};
 use crate::model::Model;
+use crate::model::external::External;
 use crate::model::paper::{GrouserCount, PaperModel, PaperOptions, Projection, ShearDisplacement};
 use crate::model::rover::{RoverModel, RoverOptions};
 use crate::model::testfns::{GFunction, Ishigami, Linear};
@@ -19,6 +20,8 @@ pub enum ModelSpec {
     Ishigami,
     GFunction,
     Linear,
+    /// A model evaluated outside grouser, with the inputs and outputs the study names.
+    External(External),
 }
 
 pub const MODEL_NAMES: &[&str] = &[
@@ -28,6 +31,7 @@ pub const MODEL_NAMES: &[&str] = &[
     "ishigami",
     "g-function",
     "linear",
+    "external",
 ];
 
 impl ModelSpec {
@@ -39,12 +43,23 @@ impl ModelSpec {
             ModelSpec::Ishigami => Box::new(Ishigami::default()),
             ModelSpec::GFunction => Box::new(GFunction::default()),
             ModelSpec::Linear => Box::new(Linear::default()),
+            ModelSpec::External(e) => Box::new(e.clone()),
         }
+    }
+
+    /// Whether grouser cannot evaluate the model itself (`run`, `local`, `calibrate`).
+    pub fn is_external(&self) -> bool {
+        matches!(self, ModelSpec::External(_))
     }
 }
 
-/// Parse `[model]`; a missing section is reported and the default paper model returned.
-pub(super) fn parse(src: &mut Source<'_>, top: &mut Table<'_, '_>) -> ModelSpec {
+/// Parse `[model]` (and `[inputs]`, for an external model, whose nominal input values go
+/// to `nominal`); a missing section is reported and the default paper model returned.
+pub(super) fn parse(
+    src: &mut Source<'_>,
+    top: &mut Table<'_, '_>,
+    nominal: &mut Vec<(usize, f64)>,
+) -> ModelSpec {
     let mut model = ModelSpec::Paper(PaperOptions::default());
     match top.table(src, "model") {
         Some(mut t) => {
@@ -108,6 +123,22 @@ pub(super) fn parse(src: &mut Source<'_>, top: &mut Table<'_, '_>) -> ModelSpec 
                 }
                 Some("rover") => {
                     model = ModelSpec::Rover(super::rover::parse(src, &mut t));
+                }
+                Some("external") => {
+                    let (e, values) = super::inputs::parse_external(src, top, &mut t);
+                    *nominal = values;
+                    for k in paper_keys {
+                        if let Some(v) = t.raw(k) {
+                            src.error(
+                                v.span(),
+                                &format!("model.{k}"),
+                                format!("`{k}` is an option of paper-2023, not of external"),
+                                "remove it",
+                            );
+                        }
+                    }
+                    model = ModelSpec::External(e);
+                    t.finish(src, &["name", "description", "outputs"]);
                 }
                 Some(other) => {
                     model = match other {

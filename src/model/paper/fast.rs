@@ -88,6 +88,7 @@ impl Bounds {
                 Domain::Open(l, h) => (next_up(l), next_down(h)),
                 Domain::ClosedOpen(l, h) => (l, next_down(h)),
                 Domain::OpenClosed(l, h) => (next_up(l), h),
+                Domain::Closed(l, h) => (l, h),
                 Domain::IntegerAtLeast(l) => (l as f64, f64::MAX),
             };
             lo[k] = l.max(f64::MIN);
