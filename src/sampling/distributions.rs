@@ -7,8 +7,11 @@
 //! Boost.Math `erfc_inv` rational approximations), with the symmetry
 //! `Phi^-1(u) = -Phi^-1(1-u)` so that both tails keep full relative precision.
 
+use statrs::function::beta::{beta_reg, ln_beta};
 use statrs::function::erf::{erfc, erfc_inv};
+use statrs::function::gamma::gamma;
 use std::f64::consts::SQRT_2;
+use std::sync::Arc;
 
 /// Largest magnitude of an integer bound of [`Distribution::DiscreteUniform`]:
 /// `2^53`, beyond which not every integer is an `f64`.
@@ -36,6 +39,91 @@ pub enum Distribution {
     Triangular { low: f64, mode: f64, high: f64 },
     /// Integers `low..=high`, each with probability `1/(high-low+1)`.
     DiscreteUniform { low: i64, high: i64 },
+    /// Beta(`alpha`, `beta`) scaled to `[low, high]`.
+    Beta {
+        alpha: f64,
+        beta: f64,
+        low: f64,
+        high: f64,
+    },
+    /// Log-uniform (reciprocal) on `[low, high]`, `0 < low < high`: `ln X` is uniform, so
+    /// every decade is equally likely (Bekker moduli that span decades).
+    LogUniform { low: f64, high: f64 },
+    /// Weibull with shape `shape` (k) and scale `scale` (λ): `F(x) = 1 - exp(-(x/λ)^k)`.
+    Weibull { shape: f64, scale: f64 },
+    /// The empirical distribution of a data column (see [`Empirical`]).
+    Empirical(Empirical),
+}
+
+/// The empirical distribution of measured values: its quantile function interpolates the
+/// sorted values linearly between the Hazen plotting positions `p_i = (i - 1/2)/n` and is
+/// constant beyond them, so it is continuous on `[min, max]`, and its mean and variance
+/// are those of that piecewise-linear quantile function (exact integrals).
+///
+/// Reference: Hyndman & Fan, "Sample quantiles in statistical packages", Am. Stat. 50
+/// (1996), definition 5.
+#[derive(Clone, PartialEq)]
+pub struct Empirical {
+    /// The values, sorted ascending, all finite.
+    pub sorted: Arc<[f64]>,
+    /// Where they came from (`file:column`), for metadata and messages.
+    pub source: String,
+}
+
+impl Empirical {
+    /// Sort `values` (which must be finite: checked by `validate`).
+    pub fn new(mut values: Vec<f64>, source: impl Into<String>) -> Empirical {
+        values.sort_by(f64::total_cmp);
+        Empirical {
+            sorted: values.into(),
+            source: source.into(),
+        }
+    }
+
+    fn quantile(&self, u: f64) -> f64 {
+        let x = &self.sorted;
+        let n = x.len();
+        let pos = u * n as f64 - 0.5; // fractional index of the Hazen position
+        if pos <= 0.0 {
+            return x[0];
+        }
+        let i = pos.floor() as usize;
+        if i + 1 >= n {
+            return x[n - 1];
+        }
+        let f = pos - i as f64;
+        x[i] + f * (x[i + 1] - x[i])
+    }
+
+    /// `(E[X], E[X^2])` of the piecewise-linear quantile function.
+    fn moments(&self) -> (f64, f64) {
+        let x = &self.sorted;
+        let n = x.len() as f64;
+        let (first, last) = (x[0], x[x.len() - 1]);
+        // Shifted by the first value for accuracy.
+        let mut m1 = 0.5 / n * (last - first);
+        let mut m2 = 0.5 / n * (last - first) * (last - first);
+        for w in x.windows(2) {
+            let (a, b) = (w[0] - first, w[1] - first);
+            m1 += (a + b) / (2.0 * n);
+            m2 += (a * a + a * b + b * b) / (3.0 * n);
+        }
+        (first + m1, m2 - m1 * m1)
+    }
+}
+
+impl std::fmt::Debug for Empirical {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        // Not the values: they go into metadata, where a summary is what is wanted.
+        write!(
+            f,
+            "Empirical {{ source: {:?}, n: {}, min: {}, max: {} }}",
+            self.source,
+            self.sorted.len(),
+            self.sorted.first().copied().unwrap_or(f64::NAN),
+            self.sorted.last().copied().unwrap_or(f64::NAN)
+        )
+    }
 }
 
 /// Why a [`Distribution`] is invalid; each message says what would fix it.
@@ -67,6 +155,14 @@ pub enum DistError {
         "mode must lie in [low, high] = [{low}, {high}], got {mode}: move the mode inside the range or widen the range"
     )]
     ModeOutsideRange { low: f64, mode: f64, high: f64 },
+    /// An empirical distribution with too few, non-finite or identical values.
+    #[error("the data column {column} {problem}")]
+    BadData { column: String, problem: String },
+    /// A log-uniform lower bound that is not positive.
+    #[error(
+        "low must be > 0 for a log-uniform distribution, got {low}: give positive bounds (ln X is uniform)"
+    )]
+    LogOfNonPositive { low: f64 },
     /// An integer bound is too large to be represented exactly as `f64`.
     #[error(
         "{param} must be within +/-2^53 = +/-9007199254740992, got {value}: integers beyond that are not exact as f64, so rescale the parameter"
@@ -166,6 +262,54 @@ impl Distribution {
                 }
                 ordered(low as f64, high as f64)
             }
+            Distribution::Beta {
+                alpha,
+                beta,
+                low,
+                high,
+            } => {
+                positive("alpha", alpha, "shape parameter")?;
+                positive("beta", beta, "shape parameter")?;
+                finite("low", low)?;
+                finite("high", high)?;
+                ordered(low, high)
+            }
+            Distribution::LogUniform { low, high } => {
+                finite("low", low)?;
+                finite("high", high)?;
+                if low <= 0.0 {
+                    return Err(DistError::LogOfNonPositive { low });
+                }
+                ordered(low, high)
+            }
+            Distribution::Weibull { shape, scale } => {
+                positive("shape", shape, "shape parameter k")?;
+                positive("scale", scale, "scale parameter λ")
+            }
+            Distribution::Empirical(ref e) => {
+                let bad = |problem: String| DistError::BadData {
+                    column: e.source.clone(),
+                    problem,
+                };
+                if e.sorted.len() < 2 {
+                    return Err(bad(format!(
+                        "has {} value(s): give at least 2 measured values",
+                        e.sorted.len()
+                    )));
+                }
+                if let Some(v) = e.sorted.iter().find(|v| !v.is_finite()) {
+                    return Err(bad(format!(
+                        "holds {v}: every value must be finite (remove empty or invalid cells)"
+                    )));
+                }
+                if e.sorted[0] == e.sorted[e.sorted.len() - 1] {
+                    return Err(bad(format!(
+                        "holds one value ({}) only: use dist = \"constant\"",
+                        e.sorted[0]
+                    )));
+                }
+                Ok(())
+            }
         }
     }
 
@@ -186,6 +330,11 @@ impl Distribution {
     ///   by Newton's method on `ln Q` written with the Mills ratio (Abramowitz &
     ///   Stegun 26.2.14), which never underflows.
     /// * Discrete uniform: `low + floor(u k)`, `k = high - low + 1`, clamped to `[low, high]`.
+    /// * Beta: `low + (high - low) I^-1_u(alpha, beta)`: safeguarded Newton on
+    ///   `I_x(alpha, beta) - u` (statrs' `beta_reg`) from the tail form, in the lower half
+    ///   (the upper by `I_x(a, b) = 1 - I_{1-x}(b, a)`).
+    /// * Log-uniform: `low (high/low)^u`. Weibull: `λ (-ln(1-u))^(1/k)` (with `ln_1p`).
+    /// * Empirical: linear interpolation between Hazen plotting positions ([`Empirical`]).
     pub fn quantile(&self, u: f64) -> f64 {
         if u.is_nan() {
             return f64::NAN;
@@ -222,6 +371,21 @@ impl Distribution {
                 let offset = (u * k).floor().min(k - 1.0);
                 (low as f64 + offset).clamp(low as f64, high as f64)
             }
+            Distribution::Beta {
+                alpha,
+                beta,
+                low,
+                high,
+            } => (low + (high - low) * beta_quantile(alpha, beta, u)).clamp(low, high),
+            Distribution::LogUniform { low, high } => (low * (high / low).powf(u)).clamp(low, high),
+            Distribution::Weibull { shape, scale } => {
+                if u >= 1.0 {
+                    f64::INFINITY
+                } else {
+                    scale * (-(-u).ln_1p()).powf(1.0 / shape)
+                }
+            }
+            Distribution::Empirical(ref e) => e.quantile(u),
         }
     }
 
@@ -250,6 +414,15 @@ impl Distribution {
             Distribution::LogNormal { mu, sigma } => (mu + 0.5 * sigma * sigma).exp(),
             Distribution::Triangular { low, mode, high } => (low + mode + high) / 3.0,
             Distribution::DiscreteUniform { low, high } => 0.5 * (low as f64 + high as f64),
+            Distribution::Beta {
+                alpha,
+                beta,
+                low,
+                high,
+            } => low + (high - low) * alpha / (alpha + beta),
+            Distribution::LogUniform { low, high } => (high - low) / (high / low).ln(),
+            Distribution::Weibull { shape, scale } => scale * gamma(1.0 + 1.0 / shape),
+            Distribution::Empirical(ref e) => e.moments().0,
         }
     }
 
@@ -287,6 +460,25 @@ impl Distribution {
                 let k = (high - low + 1) as f64;
                 (k * k - 1.0) / 12.0
             }
+            Distribution::Beta {
+                alpha,
+                beta,
+                low,
+                high,
+            } => {
+                let s = alpha + beta;
+                (high - low) * (high - low) * alpha * beta / (s * s * (s + 1.0))
+            }
+            Distribution::LogUniform { low, high } => {
+                let l = (high / low).ln();
+                let m = (high - low) / l;
+                (high - low) * (high + low) / (2.0 * l) - m * m
+            }
+            Distribution::Weibull { shape, scale } => {
+                let g1 = gamma(1.0 + 1.0 / shape);
+                scale * scale * (gamma(1.0 + 2.0 / shape) - g1 * g1)
+            }
+            Distribution::Empirical(ref e) => e.moments().1.max(0.0),
         }
     }
 
@@ -302,11 +494,17 @@ impl Distribution {
             Distribution::LogNormal { .. } => (0.0, f64::INFINITY),
             Distribution::Triangular { low, high, .. } => (low, high),
             Distribution::DiscreteUniform { low, high } => (low as f64, high as f64),
+            Distribution::Beta { low, high, .. } | Distribution::LogUniform { low, high } => {
+                (low, high)
+            }
+            Distribution::Weibull { .. } => (0.0, f64::INFINITY),
+            Distribution::Empirical(ref e) => (e.sorted[0], e.sorted[e.sorted.len() - 1]),
         }
     }
 
     /// Stable lower-case name of the variant: "constant", "uniform", "normal",
-    /// "truncated_normal", "lognormal", "triangular", "discrete_uniform".
+    /// "truncated_normal", "lognormal", "triangular", "discrete_uniform", "beta",
+    /// "log_uniform", "weibull", "empirical".
     ///
     /// Reference: this crate's own naming (stored in result files; do not change).
     pub fn kind(&self) -> &'static str {
@@ -318,6 +516,10 @@ impl Distribution {
             Distribution::LogNormal { .. } => "lognormal",
             Distribution::Triangular { .. } => "triangular",
             Distribution::DiscreteUniform { .. } => "discrete_uniform",
+            Distribution::Beta { .. } => "beta",
+            Distribution::LogUniform { .. } => "log_uniform",
+            Distribution::Weibull { .. } => "weibull",
+            Distribution::Empirical(_) => "empirical",
         }
     }
 
@@ -327,6 +529,63 @@ impl Distribution {
     pub fn is_discrete(&self) -> bool {
         matches!(self, Distribution::DiscreteUniform { .. })
     }
+}
+
+/// `I^-1_u(a, b)`: statrs' AS 109 inverse, polished by Newton steps on `I_x(a, b) - u`
+/// (density `x^(a-1) (1-x)^(b-1) / B(a, b)`), kept inside `[0, 1]`.
+fn beta_quantile(a: f64, b: f64, u: f64) -> f64 {
+    if u <= 0.0 {
+        return 0.0;
+    }
+    if u >= 1.0 {
+        return 1.0;
+    }
+    // I_x(a, b) = 1 - I_{1-x}(b, a): solve in the lower half only, where u is exact.
+    if u > 0.5 {
+        return 1.0 - beta_lower_quantile(b, a, 1.0 - u);
+    }
+    beta_lower_quantile(a, b, u)
+}
+
+/// The solution x of `I_x(a, b) = u` for `0 < u <= 1/2`: safeguarded Newton on the
+/// bracket [0, 1] (a bisection step whenever Newton leaves the bracket), started from the
+/// lower-tail form `I_x ~ x^a / (a B(a, b))`, which is exact to O(x) in the far tail.
+/// statrs' `inv_beta_reg` is not used: it panics for some tail probabilities.
+fn beta_lower_quantile(a: f64, b: f64, u: f64) -> f64 {
+    let lb = ln_beta(a, b);
+    let (mut lo, mut hi) = (0.0f64, 1.0f64);
+    let mut x = ((u.ln() + a.ln() + lb) / a)
+        .exp()
+        .clamp(f64::MIN_POSITIVE, 0.5);
+    for _ in 0..200 {
+        let f = beta_reg(a, b, x) - u;
+        if f == 0.0 {
+            return x;
+        }
+        if f < 0.0 {
+            lo = x;
+        } else {
+            hi = x;
+        }
+        let pdf = ((a - 1.0) * x.ln() + (b - 1.0) * (-x).ln_1p() - lb).exp();
+        let newton = x - f / pdf;
+        let next = if pdf.is_finite() && pdf > 0.0 && newton > lo && newton < hi {
+            newton
+        } else if lo == 0.0 {
+            // Toward 0 by decades: the root may be hundreds of decades down.
+            hi * 0.5f64.min(hi.sqrt())
+        } else if hi > 4.0 * lo {
+            // Geometric bisection while the bracket spans decades.
+            (lo * hi).sqrt()
+        } else {
+            0.5 * (lo + hi)
+        };
+        if (next - x).abs() <= 2.0 * f64::EPSILON * x || next <= lo || next >= hi {
+            return next.clamp(lo, hi);
+        }
+        x = next;
+    }
+    x
 }
 
 // ---------------------------------------------------------------------------
@@ -374,13 +633,13 @@ fn std_normal_sf(x: f64) -> f64 {
     }
 }
 
-/// Standard normal CDF `Phi(x) = Q(-x)`.
-fn std_normal_cdf(x: f64) -> f64 {
+/// Standard normal CDF `Phi(x) = Q(-x)`, full relative precision in the lower tail.
+pub fn std_normal_cdf(x: f64) -> f64 {
     std_normal_sf(-x)
 }
 
 /// `Phi^-1(p)` for `p` in `[0, 1]`, accurate in both tails.
-fn std_normal_inv_cdf(p: f64) -> f64 {
+pub fn std_normal_inv_cdf(p: f64) -> f64 {
     if p <= 0.5 {
         -SQRT_2 * erfc_inv(2.0 * p)
     } else {
@@ -620,6 +879,40 @@ mod tests {
             },
             Distribution::DiscreteUniform { low: -3, high: 7 },
             Distribution::DiscreteUniform { low: 0, high: 1 },
+            Distribution::Beta {
+                alpha: 2.0,
+                beta: 5.0,
+                low: 0.0,
+                high: 1.0,
+            },
+            Distribution::Beta {
+                alpha: 0.5,
+                beta: 0.5,
+                low: -2.0,
+                high: 3.0,
+            },
+            Distribution::Beta {
+                alpha: 30.0,
+                beta: 2.0,
+                low: 10.0,
+                high: 20.0,
+            },
+            Distribution::LogUniform {
+                low: 1e2,
+                high: 1e6,
+            },
+            Distribution::Weibull {
+                shape: 1.5,
+                scale: 2.0,
+            },
+            Distribution::Weibull {
+                shape: 0.8,
+                scale: 0.1,
+            },
+            Distribution::Empirical(Empirical::new(
+                vec![3.0, 1.0, 2.0, 2.5, 10.0, 4.0, 4.0],
+                "t.csv:x",
+            )),
         ]
     }
 
@@ -857,6 +1150,119 @@ mod tests {
                 assert!(lo <= x && x <= hi, "{dist:?}: {x} outside support");
                 prev = x;
             }
+        }
+    }
+
+    #[test]
+    fn new_distributions_have_their_closed_form_quantiles() {
+        let close = |a: f64, b: f64, tol: f64| (a - b).abs() <= tol * (1.0 + b.abs());
+        for &u in &[1e-12, 1e-6, 0.01, 0.2, 0.5, 0.7, 0.99, 1.0 - 1e-9] {
+            // Beta(2, 1): F = x^2; Beta(1, 3): F = 1 - (1-x)^3; Beta(1/2, 1/2): arcsine.
+            let b21 = Distribution::Beta {
+                alpha: 2.0,
+                beta: 1.0,
+                low: 0.0,
+                high: 1.0,
+            };
+            assert!(close(b21.quantile(u), u.sqrt(), 1e-13), "{u}");
+            let b13 = Distribution::Beta {
+                alpha: 1.0,
+                beta: 3.0,
+                low: -1.0,
+                high: 1.0,
+            };
+            let want = -1.0 + 2.0 * (1.0 - (1.0 - u).cbrt());
+            assert!(close(b13.quantile(u), want, 1e-12), "{u}");
+            let arcsine = Distribution::Beta {
+                alpha: 0.5,
+                beta: 0.5,
+                low: 0.0,
+                high: 1.0,
+            };
+            let want = (PI * u / 2.0).sin().powi(2);
+            assert!(
+                close(arcsine.quantile(u), want, 1e-12),
+                "{u}: {}",
+                arcsine.quantile(u)
+            );
+            let w = Distribution::Weibull {
+                shape: 2.0,
+                scale: 3.0,
+            };
+            assert!(close(w.quantile(u), 3.0 * (-(1.0 - u).ln()).sqrt(), 1e-9));
+            let lu = Distribution::LogUniform {
+                low: 10.0,
+                high: 1e4,
+            };
+            assert!(close(lu.quantile(u).log10(), 1.0 + 3.0 * u, 1e-14));
+        }
+        let lu = Distribution::LogUniform {
+            low: 4.0,
+            high: 9.0,
+        };
+        assert!((lu.quantile(0.5) - 6.0).abs() < 1e-14);
+        // Weibull(1, λ) is exponential: mean λ, variance λ².
+        let e = Distribution::Weibull {
+            shape: 1.0,
+            scale: 2.5,
+        };
+        assert!((e.mean() - 2.5).abs() < 1e-13 && (e.variance() - 6.25).abs() < 1e-12);
+        // Empirical: the data at the Hazen positions, interpolated between, flat beyond.
+        let d = Distribution::Empirical(Empirical::new(vec![4.0, 1.0, 2.0, 8.0], "f:c"));
+        for (i, x) in [1.0, 2.0, 4.0, 8.0].iter().enumerate() {
+            assert_eq!(d.quantile((i as f64 + 0.5) / 4.0), *x);
+        }
+        assert_eq!(d.quantile(0.5), 3.0);
+        assert_eq!(d.quantile(0.01), 1.0);
+        assert_eq!(d.quantile(0.99), 8.0);
+        assert_eq!(d.support(), (1.0, 8.0));
+        // Mean by hand: 1/8·1 + 1/4·(1.5 + 3 + 6) + 1/8·8 = 3.75.
+        assert!((d.mean() - 3.75).abs() < 1e-14);
+        assert!(format!("{d:?}").contains("n: 4"), "{d:?}");
+    }
+
+    #[test]
+    fn new_distributions_reject_bad_parameters() {
+        let bad = [
+            (
+                Distribution::Beta {
+                    alpha: 0.0,
+                    beta: 1.0,
+                    low: 0.0,
+                    high: 1.0,
+                },
+                "alpha must be > 0",
+            ),
+            (
+                Distribution::LogUniform {
+                    low: 0.0,
+                    high: 1.0,
+                },
+                "low must be > 0 for a log-uniform",
+            ),
+            (
+                Distribution::Weibull {
+                    shape: 1.0,
+                    scale: -1.0,
+                },
+                "scale must be > 0",
+            ),
+            (
+                Distribution::Empirical(Empirical::new(vec![1.0], "a.csv:x")),
+                "the data column a.csv:x has 1 value(s)",
+            ),
+            (
+                Distribution::Empirical(Empirical::new(vec![2.0, 2.0], "a.csv:x")),
+                "the data column a.csv:x holds one value (2) only",
+            ),
+            (
+                Distribution::Empirical(Empirical::new(vec![2.0, f64::NAN], "a.csv:x")),
+                "the data column a.csv:x holds NaN",
+            ),
+        ];
+        for (d, want) in bad {
+            let e = d.validate().unwrap_err().to_string();
+            assert!(e.starts_with(want), "{d:?}: {e}");
         }
     }
 

@@ -1,14 +1,17 @@
 //! The `[vary]` section: the distributions of the varied inputs (`Input`), constants that
 //! replace base values, and the domain checks of each distribution.
 
+use super::MAX_DATA_BYTES;
 use super::choice;
 use super::diag::{Source, Table};
 use super::model::ModelSpec;
 use crate::model::paper::GrouserCount;
 use crate::params::{ParamSet, Registry};
-use crate::sampling::distributions::Distribution;
+use crate::sampling::distributions::{Distribution, Empirical};
+use sha2::{Digest, Sha256};
+use std::path::Path;
 
-/// One independent, varied input.
+/// One varied input.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Input {
     /// Position in the model's registry.
@@ -20,6 +23,9 @@ pub struct Input {
     /// written, or the grid's levels computed from the distribution (`Study::point` maps
     /// level k to `levels[k]`). `None` for sampled designs.
     pub levels: Option<Vec<f64>>,
+    /// The unit the study wrote the distribution in (`unit = "mm"`) and its factor to
+    /// SI, when it was not the parameter's SI unit; recorded in the files' metadata.
+    pub given_unit: Option<(String, f64)>,
 }
 
 /// Parse `[vary]`: the varied inputs, and the `constant` entries as (parameter, value).
@@ -30,7 +36,9 @@ pub(super) fn parse(
     base: Option<&ParamSet>,
     model: &ModelSpec,
     allow_outside: bool,
+    data: DataFiles<'_>,
 ) -> (Vec<Input>, Vec<(usize, f64)>) {
+    let DataFiles { study_dir, hasher } = data;
     let mut inputs: Vec<Input> = Vec::new();
     let mut constants: Vec<(usize, f64)> = Vec::new();
     if let Some(mut t) = top.table(src, "vary") {
@@ -54,6 +62,8 @@ pub(super) fn parse(
                 continue;
             };
             let reference = base.map(|b| b.values[pi]);
+            let spec = registry.specs[pi];
+            let data = DataFiles { study_dir, hasher };
             let has_values = dt.table.get("values").is_some();
             let values = parse_values(src, &mut dt);
             let parsed = match &values {
@@ -64,12 +74,11 @@ pub(super) fn parse(
                         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
                             (a.min(x), b.max(x))
                         });
-                    (lo < hi).then_some(Distribution::Uniform { low: lo, high: hi })
+                    (lo < hi).then_some((Distribution::Uniform { low: lo, high: hi }, None))
                 }
-                None => parse_distribution(src, &mut dt, reference),
+                None => parse_distribution(src, &mut dt, reference, spec.unit, data),
             };
-            if let Some(dist) = parsed {
-                let spec = registry.specs[pi];
+            if let Some((dist, given_unit)) = parsed {
                 if let Err(e) = dist.validate() {
                     src.error(
                         dt.span.clone(),
@@ -107,6 +116,7 @@ pub(super) fn parse(
                             param: pi,
                             dist: d,
                             levels: values,
+                            given_unit,
                         }),
                     }
                 }
@@ -166,24 +176,66 @@ pub(super) fn key_count(top: &Table<'_, '_>) -> usize {
     }
 }
 
-/// Parse one `[vary]` entry. `reference` is the base value, for relative forms.
+/// Where an empirical distribution's data files are found, and the study hash they join.
+pub(super) struct DataFiles<'a> {
+    pub study_dir: &'a Path,
+    pub hasher: &'a mut Sha256,
+}
+
+/// The distribution kinds of `[vary]`.
+pub const DIST_KINDS: &[&str] = &[
+    "constant",
+    "uniform",
+    "normal",
+    "truncated-normal",
+    "lognormal",
+    "triangular",
+    "discrete-uniform",
+    "relative",
+    "relative-normal",
+    "beta",
+    "log-uniform",
+    "weibull",
+    "empirical",
+];
+
+/// Parse one `[vary]` entry: the distribution in SI and the unit it was given in.
+/// `reference` is the base value, for relative forms; `si` the parameter's SI unit.
 fn parse_distribution(
     src: &mut Source<'_>,
     t: &mut Table<'_, '_>,
     reference: Option<f64>,
-) -> Option<Distribution> {
-    let kinds = [
-        "constant",
-        "uniform",
-        "normal",
-        "truncated-normal",
-        "lognormal",
-        "triangular",
-        "discrete-uniform",
-        "relative",
-        "relative-normal",
-    ];
-    let Some((kind, kspan)) = choice(src, t, "dist", &kinds) else {
+    si: &str,
+    data: DataFiles<'_>,
+) -> Option<(Distribution, Option<(String, f64)>)> {
+    // `unit = "mm"`: the numbers of this entry are in that unit, converted here once.
+    let mut factor = 1.0;
+    let mut given_unit = None;
+    if let Some((u, uspan)) = t.string(src, "unit")
+        && u != si
+    {
+        match super::sets::to_si(1.0, &u, si) {
+            Ok(f) => {
+                factor = f;
+                given_unit = Some((u, f));
+            }
+            Err(accepted) => {
+                src.error(
+                    uspan,
+                    &t.key_path("unit"),
+                    format!("unit `{u}` does not convert to this parameter's SI unit `{si}`"),
+                    if accepted.is_empty() {
+                        format!("give the values in {si} and drop `unit`")
+                    } else {
+                        format!("use one of: {accepted}")
+                    },
+                );
+                return None;
+            }
+        }
+    }
+    let kinds = DIST_KINDS;
+    let Some((kind, kspan)) = choice(src, t, "dist", kinds) else {
         if t.table.get("dist").is_none() {
             src.error(
                 t.span.clone(),
@@ -194,7 +246,9 @@ fn parse_distribution(
         }
         return None;
     };
-    let need = |src: &mut Source<'_>, t: &mut Table<'_, '_>, key: &str| -> Option<f64> {
+    // A number of the entry as written (`raw`), or converted to SI (`need`: locations and
+    // scales, which carry the unit; shapes and fractions are dimensionless).
+    let raw = |src: &mut Source<'_>, t: &mut Table<'_, '_>, key: &str| -> Option<f64> {
         let v = t.number(src, key).map(|v| v.0);
         if v.is_none() && t.table.get(key).is_none() {
             src.error(
@@ -206,23 +260,33 @@ fn parse_distribution(
         }
         v
     };
+    let need = |src: &mut Source<'_>, t: &mut Table<'_, '_>, key: &str| -> Option<f64> {
+        raw(src, t, key).map(|v| v * factor)
+    };
+    let finish = |src: &mut Source<'_>, t: &mut Table<'_, '_>, keys: &[&str]| {
+        let mut known = vec!["dist", "unit"];
+        known.extend_from_slice(keys);
+        t.finish(src, &known);
+    };
     let dist = match kind.as_str() {
         "constant" => {
             let value = need(src, t, "value");
-            t.finish(src, &["dist", "value"]);
+            finish(src, t, &["value"]);
             Distribution::Constant { value: value? }
         }
-        "uniform" => {
+        "uniform" | "log-uniform" => {
             let (low, high) = (need(src, t, "low"), need(src, t, "high"));
-            t.finish(src, &["dist", "low", "high"]);
-            Distribution::Uniform {
-                low: low?,
-                high: high?,
+            finish(src, t, &["low", "high"]);
+            let (low, high) = (low?, high?);
+            if kind == "uniform" {
+                Distribution::Uniform { low, high }
+            } else {
+                Distribution::LogUniform { low, high }
             }
         }
         "normal" => {
             let (mean, sd) = (need(src, t, "mean"), need(src, t, "sd"));
-            t.finish(src, &["dist", "mean", "sd"]);
+            finish(src, t, &["mean", "sd"]);
             Distribution::Normal {
                 mean: mean?,
                 sd: sd?,
@@ -235,7 +299,7 @@ fn parse_distribution(
                 need(src, t, "low"),
                 need(src, t, "high"),
             );
-            t.finish(src, &["dist", "mean", "sd", "low", "high"]);
+            finish(src, t, &["mean", "sd", "low", "high"]);
             Distribution::TruncatedNormal {
                 mean: mean?,
                 sd: sd?,
@@ -244,10 +308,11 @@ fn parse_distribution(
             }
         }
         "lognormal" => {
-            let (mu, sigma) = (need(src, t, "mu"), need(src, t, "sigma"));
-            t.finish(src, &["dist", "mu", "sigma"]);
+            // ln(X·f) = ln X + ln f: the unit shifts mu.
+            let (mu, sigma) = (raw(src, t, "mu"), raw(src, t, "sigma"));
+            finish(src, t, &["mu", "sigma"]);
             Distribution::LogNormal {
-                mu: mu?,
+                mu: mu? + factor.ln(),
                 sigma: sigma?,
             }
         }
@@ -257,17 +322,89 @@ fn parse_distribution(
                 need(src, t, "mode"),
                 need(src, t, "high"),
             );
-            t.finish(src, &["dist", "low", "mode", "high"]);
+            finish(src, t, &["low", "mode", "high"]);
             Distribution::Triangular {
                 low: low?,
                 mode: mode?,
                 high: high?,
             }
         }
-        "discrete-uniform" => {
+        "beta" => {
+            let (alpha, beta) = (raw(src, t, "alpha"), raw(src, t, "beta"));
             let (low, high) = (need(src, t, "low"), need(src, t, "high"));
-            t.finish(src, &["dist", "low", "high"]);
+            finish(src, t, &["alpha", "beta", "low", "high"]);
+            Distribution::Beta {
+                alpha: alpha?,
+                beta: beta?,
+                low: low?,
+                high: high?,
+            }
+        }
+        "weibull" => {
+            let (shape, scale) = (raw(src, t, "shape"), need(src, t, "scale"));
+            finish(src, t, &["shape", "scale"]);
+            Distribution::Weibull {
+                shape: shape?,
+                scale: scale?,
+            }
+        }
+        "empirical" => {
+            let file = t.string(src, "file");
+            let column = t.string(src, "column");
+            finish(src, t, &["file", "column"]);
+            if file.is_none() && t.table.get("file").is_none() {
+                src.error(
+                    kspan.clone(),
+                    &t.key_path("file"),
+                    "an empirical distribution needs `file`",
+                    "add `file = \"data/....csv\"` (CSV or Parquet, relative to the study file) and `column = \"...\"`",
+                );
+            }
+            if column.is_none() && t.table.get("column").is_none() {
+                src.error(
+                    kspan.clone(),
+                    &t.key_path("column"),
+                    "an empirical distribution needs `column`",
+                    "add `column = \"...\"`: the data file's column that holds the values",
+                );
+            }
+            let ((file, fspan), (column, _)) = (file?, column?);
+            let path = data.study_dir.join(&file);
+            let read = super::read_bytes(&path, MAX_DATA_BYTES)
+                .map_err(|e| format!("cannot read the data file {}: {e}", path.display()))
+                .and_then(|bytes| {
+                    data.hasher.update(&bytes);
+                    crate::tables::column_of(&path, bytes, &column)
+                });
+            match read {
+                Ok(values) => {
+                    let values = values.into_iter().map(|v| v * factor).collect();
+                    Distribution::Empirical(Empirical::new(values, format!("{file}:{column}")))
+                }
+                Err(e) => {
+                    src.error(
+                        fspan,
+                        &t.key_path("file"),
+                        e,
+                        "paths are relative to the study file's directory",
+                    );
+                    return None;
+                }
+            }
+        }
+        "discrete-uniform" => {
+            let (low, high) = (raw(src, t, "low"), raw(src, t, "high"));
+            finish(src, t, &["low", "high"]);
             let (low, high) = (low?, high?);
+            if factor != 1.0 {
+                src.error(
+                    kspan,
+                    &t.key_path("unit"),
+                    "a discrete-uniform distribution takes integers in the parameter's own unit",
+                    format!("drop `unit` and give the bounds in {si}"),
+                );
+                return None;
+            }
             if low.fract() != 0.0 || high.fract() != 0.0 {
                 src.error(
                     kspan,
@@ -284,10 +421,30 @@ fn parse_distribution(
         }
         "relative" | "relative-normal" => {
             let key = if kind == "relative" { "spread" } else { "sd" };
-            let spread = need(src, t, key);
-            t.finish(src, &["dist", key]);
+            let spread = raw(src, t, key);
+            finish(src, t, &[key]);
+            if given_unit.is_some() {
+                src.error(
+                    kspan.clone(),
+                    &t.key_path("unit"),
+                    format!(
+                        "a {kind} distribution is a fraction of the base value and has no unit"
+                    ),
+                    "drop `unit`",
+                );
+                return None;
+            }
             let spread = spread?;
             let r = reference?;
+            if r.is_nan() {
+                src.error(
+                    kspan,
+                    &t.path,
+                    format!("a {kind} distribution is relative to the base value, and this input has none"),
+                    "give the input a nominal `value = ...` under [inputs] (or [base] values), or absolute bounds with dist = \"uniform\"",
+                );
+                return None;
+            }
             if spread <= 0.0 {
                 src.error(
                     kspan,
@@ -321,5 +478,5 @@ fn parse_distribution(
         }
         _ => unreachable!("choice() only returns listed kinds"),
     };
-    Some(dist)
+    Some((dist, given_unit))
 }
