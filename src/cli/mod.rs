@@ -18,6 +18,7 @@ mod progress;
 mod report;
 mod reproduce;
 mod run;
+mod salib;
 mod sample;
 mod signals;
 mod timeline;
@@ -160,6 +161,12 @@ enum Command {
         #[arg(long)]
         write: Option<PathBuf>,
     },
+    /// SALib interchange: import a SALib ProblemSpec as a study, or export a study's
+    /// problem as one.
+    Salib {
+        #[command(subcommand)]
+        action: SalibAction,
+    },
     /// Print a shell completion script to stdout, e.g.
     /// `grouser completions bash > ~/.local/share/bash-completion/completions/grouser`.
     Completions {
@@ -170,6 +177,37 @@ enum Command {
     /// one page per command into a folder.
     Man {
         /// Write grouser.1 and grouser-COMMAND.1 into this folder instead of printing.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+#[derive(Subcommand)]
+enum SalibAction {
+    /// Write a study file for a SALib ProblemSpec (JSON: names, bounds, dists, groups,
+    /// outputs): an external model with a saltelli design, whose rows are SALib's
+    /// sampler's (`grouser analyze --design X.npy` reads them).
+    Import {
+        /// The ProblemSpec, saved from Python with json.dump(problem, f).
+        problem: PathBuf,
+        /// The study file to write (default: print it to stdout).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Saltelli base rows N (SALib's N), 1 to 65536.
+        #[arg(long, default_value_t = 1024, value_parser = clap::value_parser!(u64).range(1..=65536))]
+        n: u64,
+        /// Without second-order indices (SALib's calc_second_order=False).
+        #[arg(long)]
+        first_order_only: bool,
+        /// The study's seed (grouser's own design; a SALib design brings its rows).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
+    /// Write a study's problem as a SALib ProblemSpec (JSON; values in SI units).
+    Export {
+        /// The study file (TOML).
+        study: PathBuf,
+        /// The JSON file to write (default: print it to stdout).
         #[arg(long)]
         out: Option<PathBuf>,
     },
@@ -236,6 +274,16 @@ pub fn main() -> ExitCode {
             design,
             out,
         } => analyze::cmd_analyze(&study, &outputs, design, out),
+        Command::Salib { action } => match action {
+            SalibAction::Import {
+                problem,
+                out,
+                n,
+                first_order_only,
+                seed,
+            } => salib::cmd_import(&problem, out, n, !first_order_only, seed),
+            SalibAction::Export { study, out } => salib::cmd_export(&study, out),
+        },
         Command::Completions { shell } => {
             clap_complete::generate(
                 shell,

@@ -567,7 +567,8 @@ fn plain(output: &str, parameter: &str, index: &str, v: f64, n: usize, method: &
 fn random_rows(study: &Study, n_rows: usize) -> Vec<usize> {
     match study.design {
         DesignSpec::Saltelli { second_order, .. } => {
-            let d = study.inputs.len();
+            // With [groups], one cross block per group.
+            let d = study.sobol_factors().len();
             let step = if second_order { 2 * d + 2 } else { d + 2 };
             (0..n_rows)
                 .filter(|i| i % step == 0 || i % step == step - 1)
@@ -634,6 +635,15 @@ fn derivatives(study: &Study, model: &dyn Model, x: &[f64]) -> Option<(Gradients
         }
     }
     Some((gp, g))
+}
+
+/// The method label of μ*: Campolongo's, or SALib's scaled effects.
+fn morris_method(study: &Study) -> &'static str {
+    if study.analyses.morris_scaled {
+        "morris-scaled-sin-gernaey-2009"
+    } else {
+        "campolongo-2007"
+    }
 }
 
 fn germ(dist: &Distribution) -> Option<pce::Germ> {
@@ -708,7 +718,9 @@ pub fn analyze(
     let n_rows = ev.valid.len();
     let seed = study.seed;
 
-    // Sobol' indices and convergence.
+    // Sobol' indices and convergence: of the inputs, or of the groups with [groups] (the
+    // cross blocks then move whole groups, and the same estimators give group indices).
+    let factors = study.sobol_factors();
     if let (
         Some(spec),
         DesignSpec::Saltelli {
@@ -719,6 +731,8 @@ pub fn analyze(
         },
     ) = (&study.analyses.sobol, &study.design)
     {
+        let names: Vec<&str> = factors.iter().map(|s| s.as_str()).collect();
+        let d = names.len();
         let layout = sobol::SaltelliLayout {
             n: *n as usize,
             d,
@@ -825,7 +839,7 @@ pub fn analyze(
     if let (true, DesignSpec::Morris { trajectories, .. }) = (study.analyses.morris, &study.design)
     {
         // Morris needs the unit-space grid points: rebuild them from the design.
-        if let Ok(design) = study.design.build(d, seed) {
+        if let Ok(design) = study.build_design() {
             let mut x = vec![0.0; n_rows * d];
             for i in 0..n_rows {
                 design.point(i as u64, &mut x[i * d..(i + 1) * d]);
@@ -836,7 +850,17 @@ pub fn analyze(
                     confidence: 0.95,
                     seed,
                 };
-                match morris::morris(&x, y, &ev.valid, *trajectories as usize, d, &opts) {
+                let r = *trajectories as usize;
+                let outcome = if study.analyses.morris_scaled {
+                    // SALib's scaled effects use the values passed to the model.
+                    let xp: Vec<f64> = (0..n_rows)
+                        .flat_map(|i| ev.inputs.iter().map(move |c| c[i]))
+                        .collect();
+                    morris::morris_scaled(&x, &xp, y, &ev.valid, r, d, &opts)
+                } else {
+                    morris::morris(&x, y, &ev.valid, r, d, &opts)
+                };
+                match outcome {
                     Ok(r) => {
                         for (i, p) in names.iter().enumerate() {
                             res.morris.push(plain(
@@ -854,7 +878,7 @@ pub fn analyze(
                                     "mu_star",
                                     &r.mu_star_ci[i],
                                     r.n_effects[i],
-                                    "campolongo-2007",
+                                    morris_method(study),
                                 )
                                 .with_ci("bootstrap-percentile(100)"),
                             );
@@ -1182,7 +1206,7 @@ pub fn analyze(
         if let Some(v) = pick(&res.pce, "ST", "pce-sudret-2008") {
             measures.push(("PCE_ST".into(), v));
         }
-        if let Some(v) = pick(&res.morris, "mu_star", "campolongo-2007") {
+        if let Some(v) = pick(&res.morris, "mu_star", morris_method(study)) {
             measures.push(("mu_star".into(), v));
         }
         for (m, vals) in &measures {

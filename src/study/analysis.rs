@@ -15,6 +15,9 @@ pub struct Analyses {
     pub local: Option<LocalOptions>,
     pub sobol: Option<SobolSpec>,
     pub morris: bool,
+    /// Morris with scaled elementary effects (`morris = { scaled = true }`, SALib's
+    /// `scaled=True`).
+    pub morris_scaled: bool,
     pub regression: bool,
     pub dgsm: bool,
     pub pce: Option<PceSpec>,
@@ -243,7 +246,28 @@ pub(super) fn parse(
                 analyses.sobol = Some(spec);
             }
         }
-        if let Some((b, span)) = t.boolean(src, "morris") {
+        let morris = match t.raw("morris").map(|v| (v.get_ref(), v.span())) {
+            None => None,
+            Some((toml::de::DeValue::Boolean(b), span)) => Some((*b, span)),
+            Some((toml::de::DeValue::Table(mt), span)) => {
+                let mut mt = Table::new("analysis.morris", span.clone(), mt);
+                if let Some((sc, _)) = mt.boolean(src, "scaled") {
+                    analyses.morris_scaled = sc;
+                }
+                mt.finish(src, &["scaled"]);
+                Some((true, span))
+            }
+            Some((other, span)) => {
+                src.error(
+                    span,
+                    "analysis.morris",
+                    format!("expected true, false or a table, found {}", diag::kind(other)),
+                    "write morris = true, or morris = { scaled = true } for scaled elementary effects",
+                );
+                None
+            }
+        };
+        if let Some((b, span)) = morris {
             if b && !matches!(design, DesignSpec::Morris { .. }) {
                 src.error(
                     span,

@@ -71,6 +71,37 @@ pub fn morris(
     d: usize,
     opts: &MorrisOptions,
 ) -> Result<MorrisResult, GsaError> {
+    morris_with(x, None, y, valid, r, d, opts)
+}
+
+/// Morris with scaled elementary effects (SALib's `scaled=True`, after Sin & Gernaey,
+/// ESCAPE 19, 2009): each effect is the derivative estimate in physical units,
+/// `(y_hi − y_lo) / (x_hi − x_lo)` with `x` the values passed to the model (`x_phys`, same
+/// layout as `x`), times `σ_x / σ_y`, the population standard deviations of that input and
+/// of the output over the trajectory's points (0 where `σ_y = 0`, as SALib). Scaled effects
+/// compare outputs and inputs of different units; the ranking is that of the plain ones.
+pub fn morris_scaled(
+    x: &[f64],
+    x_phys: &[f64],
+    y: &[f64],
+    valid: &[bool],
+    r: usize,
+    d: usize,
+    opts: &MorrisOptions,
+) -> Result<MorrisResult, GsaError> {
+    check_len("x_phys", x.len(), x_phys.len())?;
+    morris_with(x, Some(x_phys), y, valid, r, d, opts)
+}
+
+fn morris_with(
+    x: &[f64],
+    x_phys: Option<&[f64]>,
+    y: &[f64],
+    valid: &[bool],
+    r: usize,
+    d: usize,
+    opts: &MorrisOptions,
+) -> Result<MorrisResult, GsaError> {
     if r == 0 || d == 0 {
         return Err(GsaError::InvalidArgument(
             "Morris needs r >= 1 trajectories and d >= 1 factors".into(),
@@ -111,7 +142,20 @@ pub fn morris(
                     "trajectory {t}: factor {i} changes more than once"
                 )));
             }
-            ee[i] = (y[r1] - y[r0]) / (x1[i] - x0[i]);
+            ee[i] = match x_phys {
+                None => (y[r1] - y[r0]) / (x1[i] - x0[i]),
+                Some(p) => {
+                    let pop_sd = |v: &mut dyn Iterator<Item = f64>| {
+                        let v: Vec<f64> = v.collect();
+                        let m = v.iter().sum::<f64>() / v.len() as f64;
+                        (v.iter().map(|a| (a - m) * (a - m)).sum::<f64>() / v.len() as f64).sqrt()
+                    };
+                    let sy = pop_sd(&mut (base..=base + d).map(|q| y[q]));
+                    let sx = pop_sd(&mut (base..=base + d).map(|q| p[q * d + i]));
+                    let dydx = (y[r1] - y[r0]) / (p[r1 * d + i] - p[r0 * d + i]);
+                    if sy != 0.0 { dydx * sx / sy } else { 0.0 }
+                }
+            };
         }
         let rows_ok = (base..base + d + 1).all(|q| valid[q] && y[q].is_finite());
         if rows_ok && ee.iter().all(|e| e.is_finite()) {
@@ -238,6 +282,43 @@ mod tests {
         // x1 and x3 interact, so their effects vary; x2's |EE| are all equal.
         assert!(res.sigma[2] > 1.0);
         assert!(res.mu_star_ci[1].se < 1e-12);
+    }
+
+    #[test]
+    fn scaled_effects_are_dimensionless_and_match_a_linear_model() {
+        let (r, d) = (30, 3);
+        let x = trajectories(r, d, 5);
+        // Physical inputs: x_phys = 2 + 10 u (so Δx_phys = 10 Δu); y = 3 x1 - x2 + 0 x3.
+        let xp: Vec<f64> = x.iter().map(|u| 2.0 + 10.0 * u).collect();
+        let y: Vec<f64> = xp.chunks_exact(d).map(|p| 3.0 * p[0] - p[1]).collect();
+        let valid = vec![true; y.len()];
+        let o = MorrisOptions {
+            bootstrap: 0,
+            ..MorrisOptions::default()
+        };
+        let a = morris_scaled(&x, &xp, &y, &valid, r, d, &o).unwrap();
+        // Rescaling the output or an input leaves scaled effects unchanged.
+        let y2: Vec<f64> = y.iter().map(|v| -4.0e3 * v + 7.0).collect();
+        let b = morris_scaled(&x, &xp, &y2, &valid, r, d, &o).unwrap();
+        let xp3: Vec<f64> = xp.iter().map(|v| 1e-3 * v).collect();
+        let c = morris_scaled(&x, &xp3, &y, &valid, r, d, &o).unwrap();
+        for i in 0..d {
+            assert!((a.mu_star[i] - b.mu_star[i]).abs() < 1e-9 * (1.0 + a.mu_star[i]));
+            assert!((a.mu_star[i] - c.mu_star[i]).abs() < 1e-9 * (1.0 + a.mu_star[i]));
+            assert!((a.mu[i] + b.mu[i]).abs() < 1e-9 * (1.0 + a.mu_star[i]));
+        }
+        // Per trajectory, EE_i = β_i σ_xi / σ_y: x3 has no effect, x1's is 3 x2's (in |EE|,
+        // since x1 and x2 move by the same Δ in the same trajectories).
+        assert_eq!(a.mu_star[2], 0.0);
+        for t in 0..r {
+            let e = (a.effects[0][t] / a.effects[1][t]) / (-3.0);
+            let sx = |i: usize| {
+                let v: Vec<f64> = (0..=d).map(|q| xp[(t * (d + 1) + q) * d + i]).collect();
+                let m = v.iter().sum::<f64>() / v.len() as f64;
+                v.iter().map(|a| (a - m).powi(2)).sum::<f64>().sqrt()
+            };
+            assert!((e - sx(0) / sx(1)).abs() < 1e-9, "trajectory {t}");
+        }
     }
 
     #[test]
