@@ -1,8 +1,11 @@
 //! Sampling for sensitivity studies: input distributions and lazy unit-hypercube designs.
 
+pub mod copula;
 pub mod cross;
 pub mod designs;
 pub mod distributions;
 mod feistel;
+pub mod foreign;
+pub mod grouped;
 pub mod grid;
 pub mod sobol;

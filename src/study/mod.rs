@@ -9,14 +9,18 @@
 mod analysis;
 mod base;
 mod calibration;
+mod correlation;
 mod derived;
 mod design;
 pub mod diag;
 pub mod expr;
+mod groups;
+mod inputs;
 mod model;
 mod outputs;
 mod rover;
 mod run;
+pub mod salib;
 pub mod sets;
 mod vary;
 
@@ -28,6 +32,9 @@ pub use run::{MAX_CHUNK, RunSpec};
 pub use vary::Input;
 
 use crate::params::{ParamSet, Registry};
+use crate::sampling::copula::{CopulaDesign, GaussianCopula};
+use crate::sampling::designs::Design;
+use crate::sampling::grouped::{GroupedSaltelli, Groups};
 use diag::{Diagnostic, Diagnostics, Source, Table};
 use sha2::{Digest, Sha256};
 use std::ops::Range;
@@ -55,6 +62,11 @@ pub struct Study {
     pub run: RunSpec,
     /// `[calibration]`: fit parameters to measured single-wheel data (`grouser calibrate`).
     pub calibration: Option<CalibrationSpec>,
+    /// `[groups]`: Sobol' indices of groups of inputs (a saltelli design with grouped
+    /// cross blocks).
+    pub groups: Option<Groups>,
+    /// `[correlation]`: a Gaussian copula over some of the inputs.
+    pub correlation: Option<GaussianCopula>,
 }
 
 impl std::fmt::Debug for Study {
@@ -68,6 +80,39 @@ impl std::fmt::Debug for Study {
 }
 
 impl Study {
+    /// The study's design over its varied inputs: grouped cross blocks with `[groups]`,
+    /// through the Gaussian copula with `[correlation]`. Every command builds it here.
+    pub fn build_design(&self) -> Result<Box<dyn Design>, String> {
+        let d = self.inputs.len();
+        let design: Box<dyn Design> =
+            match (&self.design, &self.groups) {
+                (DesignSpec::Saltelli { n, second_order }, Some(g)) => Box::new(
+                    GroupedSaltelli::new(*n, g.clone(), *second_order, self.seed)?,
+                ),
+                _ => self.design.build(d, self.seed)?,
+            };
+        Ok(match &self.correlation {
+            Some(c) => Box::new(CopulaDesign {
+                inner: design,
+                copula: c.clone(),
+            }),
+            None => design,
+        })
+    }
+
+    /// The names of the factors of the Sobol' indices: the groups' names with
+    /// `[groups]`, else the varied inputs' keys.
+    pub fn sobol_factors(&self) -> Vec<String> {
+        match &self.groups {
+            Some(g) => g.names.clone(),
+            None => self
+                .inputs
+                .iter()
+                .map(|i| self.registry.specs[i.param].key.to_string())
+                .collect(),
+        }
+    }
+
     /// The study file as written, as a JSON value (for the metadata of result files).
     pub fn file_as_json(&self) -> serde_json::Value {
         toml::from_str(&self.text).unwrap_or(serde_json::Value::Null)
@@ -120,6 +165,17 @@ pub const MAX_DATA_BYTES: u64 = 256 << 20;
 /// Read a text input file: a regular file (never a FIFO, a device or a folder, which are
 /// refused without blocking), at most `max` bytes, UTF-8. `Err` says why, and what to do.
 pub fn read_text(path: &Path, max: u64) -> Result<String, String> {
+    let bytes = read_bytes(path, max)?;
+    String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        let line = e.as_bytes()[..at].iter().filter(|&&b| b == b'\n').count() + 1;
+        format!("it is not UTF-8 text (invalid byte at offset {at}, line {line}): save it as UTF-8")
+    })
+}
+
+/// Read an input file's bytes: a regular file (never a FIFO, a device or a folder, which
+/// are refused without blocking), at most `max` bytes. `Err` says why, and what to do.
+pub fn read_bytes(path: &Path, max: u64) -> Result<Vec<u8>, String> {
     use std::io::Read;
     use std::os::unix::fs::{FileTypeExt, OpenOptionsExt};
     // O_NONBLOCK: opening a FIFO must not wait for a writer.
@@ -161,11 +217,7 @@ pub fn read_text(path: &Path, max: u64) -> Result<String, String> {
             "it is more than the {max} bytes grouser reads from such a file: is it the right file?"
         ));
     }
-    String::from_utf8(bytes).map_err(|e| {
-        let at = e.utf8_error().valid_up_to();
-        let line = e.as_bytes()[..at].iter().filter(|&&b| b == b'\n').count() + 1;
-        format!("it is not UTF-8 text (invalid byte at offset {at}, line {line}): save it as UTF-8")
-    })
+    Ok(bytes)
 }
 
 const TOP_KEYS: &[&str] = &[
@@ -179,6 +231,9 @@ const TOP_KEYS: &[&str] = &[
     "analysis",
     "run",
     "calibration",
+    "inputs",
+    "groups",
+    "correlation",
 ];
 
 /// Load and validate a study file.
@@ -301,30 +356,47 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
         seed,
         output,
     } = parse_header(&mut src, &mut top, path);
-    let mut model = model::parse(&mut src, &mut top);
+    let mut nominal = Vec::new();
+    let mut model = model::parse(&mut src, &mut top, &mut nominal);
+    if !model.is_external() {
+        inputs::refuse_inputs(&mut src, &mut top, model.build().name());
+    }
     let registry = model.build().registry();
+    let external = model.is_external().then_some(&nominal[..]);
     let mut declared_wheels = Vec::new();
-    let base = base::parse(
+    let mut base = base::parse(
         &mut src,
         &mut top,
         path,
-        study_dir,
         registry,
         &mut hasher,
         &mut extra_diags,
         &mut declared_wheels,
+        external,
     );
     rover::reconcile_wheels(&mut src, &top, &mut model, &declared_wheels);
     let allow_outside = run::allow_outside_domain(&top);
-    let (inputs, constants) = vary::parse(
+    let (mut inputs, constants) = vary::parse(
         &mut src,
         &mut top,
         registry,
         base.as_ref(),
         &model,
         allow_outside,
+        vary::DataFiles {
+            study_dir,
+            hasher: &mut hasher,
+        },
     );
+    // An external model's varied inputs come in its [inputs] order (TOML sorts [vary] by
+    // key): a .npy design's columns and a SALib problem's names follow that order.
+    if model.is_external() {
+        inputs.sort_by_key(|i| i.param);
+    }
     let vary_keys = vary::key_count(&top);
+    if let (true, Some(b)) = (model.is_external(), base.as_mut()) {
+        base::fill_external(&mut src, &top, b, &inputs, &constants);
+    }
     let derived = derived::parse(
         &mut src,
         &mut top,
@@ -354,8 +426,20 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
     {
         base::check_base_point(&mut src, &top, &model, b, &constants);
     }
-    let calibration =
-        calibration::parse(&mut src, &mut top, registry, study_dir, &mut hasher, &model);
+    if model.is_external() {
+        inputs::check_external(&mut src, &top, &analyses, &design);
+    }
+    let groups = groups::parse(&mut src, &mut top, registry, &inputs, &design);
+    let correlation = correlation::parse(&mut src, &mut top, registry, &inputs);
+    if correlation.is_some() {
+        correlation::check(&mut src, &top, &design, &analyses);
+    }
+    let calibration = if model.is_external() {
+        top.mark_used("calibration");
+        None
+    } else {
+        calibration::parse(&mut src, &mut top, registry, study_dir, &mut hasher, &model)
+    };
 
     top.finish(&mut src, TOP_KEYS);
     let mut diags = extra_diags;
@@ -393,5 +477,7 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
         analyses,
         run,
         calibration,
+        groups,
+        correlation,
     })
 }
