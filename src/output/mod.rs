@@ -626,29 +626,28 @@ fn stream_chunks<'t>(
     let mut writer: Option<polars::io::parquet::write::BatchedWriter<&'t mut TempFile>> = None;
     let mut pending: Option<DataFrame> = None;
     let mut rows = 0u64;
-    let mut flush = |df: &mut DataFrame,
-                     writer: &mut Option<
-        polars::io::parquet::write::BatchedWriter<&'t mut TempFile>,
-    >|
-     -> Result<(), PolarsError> {
-        if writer.is_none() {
-            *writer = Some(
-                ParquetWriter::new(sink.take().expect("one writer per file"))
-                    .with_compression(ParquetCompression::Zstd(None))
-                    .with_key_value_metadata(Some(with_arrow_schema(
-                        df.schema(),
-                        metadata.clone(),
-                    )?))
-                    .set_parallel(false)
-                    .batched(df.schema())?,
-            );
-        }
-        df.rechunk_mut();
-        writer
-            .as_mut()
-            .expect("writer just created")
-            .write_batch(df)
-    };
+    let mut flush =
+        |df: &mut DataFrame,
+         writer: &mut Option<polars::io::parquet::write::BatchedWriter<&'t mut TempFile>>|
+         -> Result<(), PolarsError> {
+            if writer.is_none() {
+                *writer = Some(
+                    ParquetWriter::new(sink.take().expect("one writer per file"))
+                        .with_compression(ParquetCompression::Zstd(None))
+                        .with_key_value_metadata(Some(with_arrow_schema(
+                            df.schema(),
+                            metadata.clone(),
+                        )?))
+                        .set_parallel(false)
+                        .batched(df.schema())?,
+                );
+            }
+            df.rechunk_mut();
+            writer
+                .as_mut()
+                .expect("writer just created")
+                .write_batch(df)
+        };
     for c in plan.chunks.clone() {
         let dir = dirs
             .iter()

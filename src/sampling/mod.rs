@@ -6,6 +6,6 @@ pub mod designs;
 pub mod distributions;
 mod feistel;
 pub mod foreign;
-pub mod grouped;
 pub mod grid;
+pub mod grouped;
 pub mod sobol;

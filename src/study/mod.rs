@@ -449,7 +449,6 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
         return Err(diags);
     }
     let mut base = base.expect("base is complete when there are no diagnostics");
-    let mut inputs = inputs;
     design::set_levels(&design, &mut inputs);
     for (pi, v) in constants {
         base.values[pi] = v;

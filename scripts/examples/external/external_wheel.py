@@ -104,8 +104,10 @@ def main():
     sha = hashlib.sha256(open(outputs_csv, "rb").read()).hexdigest()
     assert md["grouser.analyzed_outputs_sha256"] == sha, "metadata records the outputs' hash"
     assert md["grouser.analyzed_outputs"].endswith("outputs.csv")
-    units = dict(u.split("=", 1) for u in md["grouser.units"].split("; "))
-    assert units.get("b_m") == "m", units
+    doc = json.loads(md["grouser.json"])
+    b = doc["parameters"]["b"]
+    assert (b["column"], b["unit"]) == ("b_m", "m"), b
+    assert b["given_unit"] == {"unit": "mm", "factor_to_si": 0.001}, b
     print(json.dumps({"work": work, "rows": len(design), "top_input_of_drawbar_pull": top}))
     print("external model example: ok")
 
