@@ -710,7 +710,7 @@ fn analyze_names_the_file_and_column_of_bad_external_data() {
     );
     expect_code(&o, 2, "missing --design");
     assert!(
-        stderr(&o).contains("cannot open /missing/design.parquet"),
+        stderr(&o).contains("cannot read /missing/design.parquet"),
         "{}",
         stderr(&o)
     );
