@@ -9,7 +9,8 @@ the same rows. The point estimates of S1 (Saltelli 2010), ST (Jansen) and S2 (Sa
 scramblings, SALib's from a bootstrap: they differ by construction). Then the other way round: a SALib ProblemSpec is imported (`grouser salib
 import`), SALib's own sampler (`SALib.sample.sobol.sample`) writes the design as X.npy, and
 `grouser analyze --design X.npy --outputs Y.npy` must give SALib's indices on those rows,
-ungrouped (S1, ST, S2) and with `groups` (S1, ST of the groups).
+ungrouped (S1, ST, S2) and with `groups` (S1, ST of the groups). Last, Morris mu, mu* and
+sigma on grouser's Morris design equal SALib's `morris.analyze`, plain and `scaled=True`.
 
 Usage: salib_compare.py [GROUSER_BIN]   (default: target/release/grouser)
 Run with the venv from scripts/pyenv.sh. Exits non-zero on any disagreement.
@@ -23,6 +24,7 @@ import tempfile
 
 import numpy as np
 import pandas as pd
+from SALib.analyze import morris as salib_morris
 from SALib.analyze import sobol as salib_sobol
 from SALib.sample import sobol as salib_sobol_sample
 
@@ -53,6 +55,32 @@ second_order = true
 
 [analysis]
 sobol = true
+"""
+
+
+MORRIS = """
+[study]
+name = "salib-compare-morris"
+seed = 11
+
+[model]
+name = "ishigami"
+
+[base]
+values = {{ x1 = 0.0, x2 = 0.0, x3 = 0.0 }}
+
+[vary]
+x1 = {{ dist = "uniform", low = -3.141592653589793, high = 3.141592653589793 }}
+x2 = {{ dist = "uniform", low = -3.141592653589793, high = 3.141592653589793 }}
+x3 = {{ dist = "uniform", low = -3.141592653589793, high = 3.141592653589793 }}
+
+[design]
+kind = "morris"
+trajectories = 50
+levels = 4
+
+[analysis]
+morris = {morris}
 """
 
 
@@ -147,11 +175,35 @@ def main():
                         pair = f"x{i + 1}:x{j + 1}"
                         s2 = gs.query("parameter == @pair and measure == 'S2'")["estimate"].item()
                         check(f"{label}: S2[{pair}]", s2, ref["S2"][i][j])
+        # Morris on grouser's design, plain and scaled (SALib's scaled=True): mu, mu*, sigma.
+        for scaled in (False, True):
+            sub = os.path.join(tmp, f"morris-{scaled}")
+            os.makedirs(sub)
+            mstudy = os.path.join(sub, "study.toml")
+            with open(mstudy, "w") as f:
+                f.write(MORRIS.format(morris="{ scaled = true }" if scaled else "true"))
+            dfile = os.path.join(sub, "design.parquet")
+            run("sample", mstudy, "--out", dfile)
+            d = pd.read_parquet(dfile)
+            X = d[["x1", "x2", "x3"]].to_numpy()
+            Y = ishigami(X)
+            ofile = os.path.join(sub, "outputs.parquet")
+            pd.DataFrame({"sample": d["sample"].to_numpy(), "y": Y}).to_parquet(ofile, index=False)
+            out = os.path.join(sub, "out")
+            run("analyze", mstudy, "--outputs", ofile, "--design", dfile, "--out", out)
+            gm = pd.read_parquet(os.path.join(out, "morris.parquet"))
+            ref = salib_morris.analyze(problem, X, Y, num_levels=4, scaled=scaled,
+                                       num_resamples=10, seed=1)
+            for i, p in enumerate(problem["names"]):
+                for m in ("mu", "mu_star", "sigma"):
+                    ours = gm.query("parameter == @p and measure == @m")["estimate"].item()
+                    check(f"Morris{' scaled' if scaled else ''}: {m}[{p}]", ours, ref[m][i])
         if failures:
             print("grouser and SALib disagree:\n  " + "\n  ".join(failures))
             sys.exit(1)
         print(f"grouser and SALib agree on S1, ST and S2 of Ishigami (N = 1024, 8192 rows; and on "
-              f"SALib's own Saltelli design, N = 256, ungrouped and grouped): "
+              f"SALib's own Saltelli design, N = 256, ungrouped and grouped), and on Morris mu, mu*, "
+              f"sigma, plain and scaled (50 trajectories): "
               f"largest |difference| {worst:.2e} <= {TOL:g}")
 
 

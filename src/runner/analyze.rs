@@ -869,7 +869,11 @@ pub fn analyze(
                                 "mu",
                                 r.mu[i],
                                 r.n_effects[i],
-                                "morris-1991",
+                                if study.analyses.morris_scaled {
+                                    "morris-scaled-sin-gernaey-2009"
+                                } else {
+                                    "morris-1991"
+                                },
                             ));
                             res.morris.push(
                                 tidy(
@@ -888,7 +892,11 @@ pub fn analyze(
                                 "sigma",
                                 r.sigma[i],
                                 r.n_effects[i],
-                                "morris-1991",
+                                if study.analyses.morris_scaled {
+                                    "morris-scaled-sin-gernaey-2009"
+                                } else {
+                                    "morris-1991"
+                                },
                             ));
                         }
                     }
