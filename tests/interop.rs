@@ -340,3 +340,89 @@ fn correlated_inputs_are_refused_by_sobol_and_a_bad_matrix_is_named() {
         stderr(&o)
     );
 }
+
+#[test]
+fn beta_log_uniform_weibull_and_empirical_inputs_sample_within_their_supports() {
+    let t = TempDir::new("dists");
+    fs::write(t.join("phi.csv"), "site,phi_deg\nA,28\nB,31\nC,35\nD,30\n").unwrap();
+    let text = format!(
+        r#"[study]
+name = "dists"
+seed = 9
+output = "{out}"
+
+[model]
+name = "external"
+outputs = {{ y = "1" }}
+
+[inputs]
+k = {{ unit = "Pa", domain = "positive" }}
+n = {{ unit = "1", domain = [0.0, 2.0] }}
+c = {{ unit = "Pa", domain = "non-negative" }}
+phi = {{ unit = "rad", domain = [0.0, 1.2] }}
+
+[vary]
+k = {{ dist = "log-uniform", low = 1, high = 1000, unit = "kPa" }}
+n = {{ dist = "beta", alpha = 2, beta = 5, low = 0.5, high = 1.5 }}
+c = {{ dist = "weibull", shape = 1.5, scale = 2, unit = "kPa" }}
+phi = {{ dist = "empirical", file = "phi.csv", column = "phi_deg", unit = "deg" }}
+
+[design]
+kind = "latin-hypercube"
+n = 4000
+"#,
+        out = s(&t.join("runs"))
+    );
+    let study = t.join("d.toml");
+    fs::write(&study, &text).unwrap();
+    let d = t.join("d.csv");
+    let o = grouser(t.path(), &["sample", s(&study), "--out", s(&d)]);
+    expect_code(&o, 0, "sample");
+    let (head, rows) = csv(&d);
+    let col = |name: &str| -> Vec<f64> {
+        let j = head.iter().position(|h| h == name).unwrap();
+        let mut v: Vec<f64> = rows.iter().map(|r| r[j].parse().unwrap()).collect();
+        v.sort_by(f64::total_cmp);
+        v
+    };
+    let median = |v: &[f64]| 0.5 * (v[v.len() / 2 - 1] + v[v.len() / 2]);
+    let k = col("k_Pa");
+    assert!(
+        k[0] >= 1e3 && *k.last().unwrap() <= 1e6,
+        "log-uniform in SI"
+    );
+    // LHS strata: the sample median is within one stratum of sqrt(lo hi) = 31623 Pa.
+    assert!(
+        (median(&k) / 31_622.776 - 1.0).abs() < 0.01,
+        "{}",
+        median(&k)
+    );
+    let n = col("n");
+    assert!(n[0] >= 0.5 && *n.last().unwrap() <= 1.5);
+    // Beta(2, 5) mean 2/7 on [0.5, 1.5].
+    let mean = n.iter().sum::<f64>() / n.len() as f64;
+    assert!((mean - (0.5 + 2.0 / 7.0)).abs() < 2e-3, "{mean}");
+    // Weibull median scale (ln 2)^(1/k), in Pa.
+    let c = col("c_Pa");
+    let want = 2000.0 * std::f64::consts::LN_2.powf(1.0 / 1.5);
+    assert!((median(&c) / want - 1.0).abs() < 0.01, "{}", median(&c));
+    // Empirical: within the data's range, converted from degrees.
+    let phi = col("phi_rad");
+    assert!(
+        phi[0] >= 28f64.to_radians() - 1e-15 && *phi.last().unwrap() <= 35f64.to_radians() + 1e-15
+    );
+
+    // A data column that is not there names the file and lists its columns.
+    fs::write(
+        &study,
+        text.replace("column = \"phi_deg\"", "column = \"phi\""),
+    )
+    .unwrap();
+    let o = grouser(t.path(), &["validate", s(&study)]);
+    expect_code(&o, 2, "missing column");
+    assert!(
+        stderr(&o).contains("phi.csv has no column `phi`: its columns are site, phi_deg"),
+        "{}",
+        stderr(&o)
+    );
+}
