@@ -56,6 +56,16 @@ want_stamp() {
   printf 'pin: %s\n' "${PINS[@]}"
 }
 
+# One build at a time: tests run in parallel and each asks for the venv; the others wait
+# here for the first to finish (then reuse it), instead of clearing it under its feet.
+mkdir -p -- "$(dirname -- "$VENV")"
+exec 9>"$VENV.lock"
+if command -v flock >/dev/null; then
+  flock 9
+else
+  log "warning: no flock: concurrent callers may race while the venv is built"
+fi
+
 VPY=$VENV/bin/python
 if [[ -x $VPY && -f $STAMP ]] && [[ $(cat "$STAMP") == "$(want_stamp)" ]] && "$VPY" -c '' 2>/dev/null; then
   log "reusing $VENV (pins match $STAMP)"
