@@ -426,3 +426,44 @@ n = 4000
         stderr(&o)
     );
 }
+
+#[test]
+fn a_values_list_in_mm_is_the_exact_metre_values() {
+    let t = TempDir::new("values-mm");
+    let study = t.join("v.toml");
+    fs::write(
+        &study,
+        format!(
+            r#"[study]
+name = "v"
+seed = 1
+output = "{}"
+
+[model]
+name = "external"
+outputs = {{ y = "N" }}
+
+[inputs]
+b = {{ unit = "m", domain = "positive" }}
+
+[vary]
+b = {{ values = [80, 100, 125.5], unit = "mm" }}
+
+[design]
+kind = "list"
+"#,
+            s(&t.join("runs"))
+        ),
+    )
+    .unwrap();
+    let d = t.join("v.csv");
+    expect_code(
+        &grouser(t.path(), &["sample", s(&study), "--out", s(&d)]),
+        0,
+        "sample",
+    );
+    let (head, rows) = csv(&d);
+    assert_eq!(head[2], "b_m");
+    let b: Vec<f64> = rows.iter().map(|r| r[2].parse().unwrap()).collect();
+    assert_eq!(b, vec![0.08, 0.1, 0.1255], "as if written in metres");
+}

@@ -101,8 +101,7 @@ enum Command {
     Report { run_dir: PathBuf },
     /// Check study files without running them.
     Validate {
-        /// Study files to check (any number), e.g. studies/*.toml.
-        #[arg(required = true)]
+        /// Study files to check (one or more), e.g. studies/*.toml.
         studies: Vec<PathBuf>,
     },
     /// Merge shard directories (or a folder holding shard-K-of-N folders) into OUT.

@@ -65,7 +65,16 @@ pub(super) fn parse(
             let spec = registry.specs[pi];
             let data = DataFiles { study_dir, hasher };
             let has_values = dt.table.get("values").is_some();
-            let values = parse_values(src, &mut dt);
+            // A `values` list takes `unit` too (a distribution reads its own).
+            let list_unit = if has_values {
+                given_unit(src, &mut dt, spec.unit)
+            } else {
+                Ok(None)
+            };
+            let values = match &list_unit {
+                Ok(u) => parse_values(src, &mut dt, u.as_ref().map_or(1.0, |g| g.1)),
+                Err(()) => None,
+            };
             let parsed = match &values {
                 None if has_values => None,
                 Some(v) => {
@@ -74,7 +83,10 @@ pub(super) fn parse(
                         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
                             (a.min(x), b.max(x))
                         });
-                    (lo < hi).then_some((Distribution::Uniform { low: lo, high: hi }, None))
+                    (lo < hi).then_some((
+                        Distribution::Uniform { low: lo, high: hi },
+                        list_unit.clone().ok().flatten(),
+                    ))
                 }
                 None => parse_distribution(src, &mut dt, reference, spec.unit, data),
             };
@@ -129,7 +141,49 @@ pub(super) fn parse(
 
 /// An explicit `values = [...]` list (for grid and list designs): at least two distinct
 /// finite numbers, each used exactly as written. `None` when the entry has no `values`.
-fn parse_values(src: &mut Source<'_>, t: &mut Table<'_, '_>) -> Option<Vec<f64>> {
+/// The `unit` of a `[vary]` entry, when it is not the parameter's SI unit `si`: the unit and
+/// its factor to SI. `Err` once the error is reported.
+fn given_unit(
+    src: &mut Source<'_>,
+    t: &mut Table<'_, '_>,
+    si: &str,
+) -> Result<Option<(String, f64)>, ()> {
+    let Some((u, uspan)) = t.string(src, "unit") else {
+        return Ok(None);
+    };
+    if u == si {
+        return Ok(None);
+    }
+    match super::sets::to_si(1.0, &u, si) {
+        Ok(f) => Ok(Some((u, f))),
+        Err(accepted) => {
+            src.error(
+                uspan,
+                &t.key_path("unit"),
+                format!("unit `{u}` does not convert to this parameter's SI unit `{si}`"),
+                if accepted.is_empty() {
+                    format!("give the values in {si} and drop `unit`")
+                } else {
+                    format!("use one of: {accepted}")
+                },
+            );
+            Err(())
+        }
+    }
+}
+
+/// `x` in a unit whose factor to SI is `f`: divided by `1/f` when that is a whole number
+/// (mm, g: 80 mm is the double nearest to 0.08 m, as if written in metres), else times `f`.
+fn to_si(x: f64, f: f64) -> f64 {
+    let inv = 1.0 / f;
+    if f < 1.0 && inv.fract() == 0.0 {
+        x / inv
+    } else {
+        x * f
+    }
+}
+
+fn parse_values(src: &mut Source<'_>, t: &mut Table<'_, '_>, factor: f64) -> Option<Vec<f64>> {
     t.table.get("values")?;
     let span = t
         .table
@@ -149,9 +203,9 @@ fn parse_values(src: &mut Source<'_>, t: &mut Table<'_, '_>) -> Option<Vec<f64>>
         .numbers(src, "values")
         .unwrap_or_default()
         .into_iter()
-        .map(|(x, _)| x)
+        .map(|(x, _)| to_si(x, factor))
         .collect();
-    t.finish(src, &["values"]);
+    t.finish(src, &["values", "unit"]);
     let distinct = v.iter().any(|x| *x != v[0]);
     if v.len() < 2 || !distinct {
         src.error(
@@ -209,31 +263,8 @@ fn parse_distribution(
     data: DataFiles<'_>,
 ) -> Option<(Distribution, Option<(String, f64)>)> {
     // `unit = "mm"`: the numbers of this entry are in that unit, converted here once.
-    let mut factor = 1.0;
-    let mut given_unit = None;
-    if let Some((u, uspan)) = t.string(src, "unit")
-        && u != si
-    {
-        match super::sets::to_si(1.0, &u, si) {
-            Ok(f) => {
-                factor = f;
-                given_unit = Some((u, f));
-            }
-            Err(accepted) => {
-                src.error(
-                    uspan,
-                    &t.key_path("unit"),
-                    format!("unit `{u}` does not convert to this parameter's SI unit `{si}`"),
-                    if accepted.is_empty() {
-                        format!("give the values in {si} and drop `unit`")
-                    } else {
-                        format!("use one of: {accepted}")
-                    },
-                );
-                return None;
-            }
-        }
-    }
+    let given_unit = given_unit(src, t, si).ok()?;
+    let factor = given_unit.as_ref().map_or(1.0, |g| g.1);
     let kinds = DIST_KINDS;
     let Some((kind, kspan)) = choice(src, t, "dist", kinds) else {
         if t.table.get("dist").is_none() {
@@ -261,7 +292,7 @@ fn parse_distribution(
         v
     };
     let need = |src: &mut Source<'_>, t: &mut Table<'_, '_>, key: &str| -> Option<f64> {
-        raw(src, t, key).map(|v| v * factor)
+        raw(src, t, key).map(|v| to_si(v, factor))
     };
     let finish = |src: &mut Source<'_>, t: &mut Table<'_, '_>, keys: &[&str]| {
         let mut known = vec!["dist", "unit"];
@@ -378,7 +409,7 @@ fn parse_distribution(
                 });
             match read {
                 Ok(values) => {
-                    let values = values.into_iter().map(|v| v * factor).collect();
+                    let values = values.into_iter().map(|v| to_si(v, factor)).collect();
                     Distribution::Empirical(Empirical::new(values, format!("{file}:{column}")))
                 }
                 Err(e) => {
