@@ -421,7 +421,11 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, Vec<Diagnostic>> {
         registry,
     );
     let run = run::parse(&mut src, &mut top, allow_outside);
+    // The base point is evaluated only for a study that is otherwise valid: a rover whose
+    // t_end is refused must not run its traverse first.
     if (analyses.local.is_some() || matches!(design, DesignSpec::Local))
+        && src.diags.is_empty()
+        && extra_diags.is_empty()
         && let Some(b) = &base
     {
         base::check_base_point(&mut src, &top, &model, b, &constants);
