@@ -41,7 +41,9 @@ fn check_foreign(study: &Study, given: &[Vec<f64>], file: &Path) -> Result<(), F
         .collect();
     let bad = |m: String| Fail::input(format!("--design {}: {m}", file.display()));
     match &study.design {
-        DesignSpec::Saltelli { n, second_order } => {
+        DesignSpec::Saltelli {
+            n, second_order, ..
+        } => {
             let (group, n_groups) = match &study.groups {
                 Some(g) => (g.of_input.clone(), g.len()),
                 None => ((0..names.len()).collect(), names.len()),

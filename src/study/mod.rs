@@ -84,13 +84,20 @@ impl Study {
     /// through the Gaussian copula with `[correlation]`. Every command builds it here.
     pub fn build_design(&self) -> Result<Box<dyn Design>, String> {
         let d = self.inputs.len();
-        let design: Box<dyn Design> =
-            match (&self.design, &self.groups) {
-                (DesignSpec::Saltelli { n, second_order }, Some(g)) => Box::new(
-                    GroupedSaltelli::new(*n, g.clone(), *second_order, self.seed)?,
-                ),
-                _ => self.design.build(d, self.seed)?,
-            };
+        let design: Box<dyn Design> = match (&self.design, &self.groups) {
+            (
+                DesignSpec::Saltelli {
+                    n, second_order, ..
+                },
+                Some(g),
+            ) => Box::new(GroupedSaltelli::new(
+                *n,
+                g.clone(),
+                *second_order,
+                self.seed,
+            )?),
+            _ => self.design.build(d, self.seed)?,
+        };
         Ok(match &self.correlation {
             Some(c) => Box::new(CopulaDesign {
                 inner: design,
