@@ -264,7 +264,7 @@ pub fn import_problem(json: &str, o: &ImportOptions) -> Result<String, String> {
         }
     }
     t.push_str(&format!(
-        "\n# SALib's Saltelli sampler writes this layout: `grouser analyze --design X.npy` reads its rows.\n[design]\nkind = \"saltelli\"\nn = {}\nsecond_order = {}\nreplicates = 1   # one sequence, as SALib samples it\n\n[analysis]\nsobol = {{ bootstrap = 100 }}\n",
+        "\n# SALib's Saltelli sampler writes this layout: `grouser analyze --design X.npy` reads its rows.\n[design]\nkind = \"saltelli\"\nn = {}\nsecond_order = {}\nreplicates = 1   # one sequence, as SALib samples it\n\n[analysis]\nsobol = {{}}\n",
         o.n, o.second_order
     ));
     Ok(t)
