@@ -1472,6 +1472,9 @@ fn bundled_studies_say_when_outputs_are_physically_impossible() {
         if text.contains("[calibration]") {
             continue; // grouser calibrate, not run
         }
+        if text.contains("name = \"external\"") {
+            continue; // grouser sample / analyze (tests/interop.rs and the external example)
+        }
         let name = p.file_stem().unwrap().to_string_lossy().to_string();
         let o = grouser(tmp.path(), &["run", s(&p), "--out", &name]);
         assert!(
