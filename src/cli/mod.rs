@@ -98,7 +98,10 @@ enum Command {
     },
     /// Draw the figures of a run directory: RUN_DIR/report.html (self-contained) and the
     /// same figures as SVG files under RUN_DIR/figures/.
-    Report { run_dir: PathBuf },
+    Report {
+        /// A run's output folder (the `output` of its study, or the run's --out).
+        run_dir: PathBuf,
+    },
     /// Check study files without running them.
     Validate {
         /// Study files to check (one or more), e.g. studies/*.toml.
