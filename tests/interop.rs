@@ -43,7 +43,8 @@ w = {{ dist = "uniform", low = 80, high = 160, unit = "mm" }}
     p.to_string_lossy().into_owned()
 }
 
-const SALTELLI: &str = "[design]\nkind = \"saltelli\"\nn = 256\nsecond_order = false\n\n[analysis]\nsobol = {}";
+const SALTELLI: &str =
+    "[design]\nkind = \"saltelli\"\nn = 256\nsecond_order = false\n\n[analysis]\nsobol = {}";
 
 /// The CSV rows of a design: header names and one Vec<String> per row.
 fn csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
