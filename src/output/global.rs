@@ -4,7 +4,7 @@
 //! `convergence.parquet`, `rankings.parquet` and `agreement.parquet`; reading a samples file
 //! back into the runner's plain columns (the terminal tables are in `summary`).
 
-use super::{pl, read, write_atomic};
+use super::{column, pl, read, write_atomic};
 use crate::model::Model;
 use crate::runner::analyze::{Evaluated, GlobalResults, Tidy, Verdict, VerdictStatus};
 use crate::study::Study;
@@ -44,42 +44,15 @@ pub fn read_evaluated(path: &Path, study: &Study, model: &dyn Model) -> io::Resu
 
 fn tidy_frame(rows: &[Tidy]) -> io::Result<DataFrame> {
     let cols = vec![
-        Column::new(
-            "output".into(),
-            rows.iter().map(|r| r.output.clone()).collect::<Vec<_>>(),
-        ),
-        Column::new(
-            "parameter".into(),
-            rows.iter().map(|r| r.parameter.clone()).collect::<Vec<_>>(),
-        ),
-        Column::new(
-            "measure".into(),
-            rows.iter().map(|r| r.index.clone()).collect::<Vec<_>>(),
-        ),
-        Column::new(
-            "estimate".into(),
-            rows.iter().map(|r| r.estimate).collect::<Vec<_>>(),
-        ),
-        Column::new(
-            "ci_low".into(),
-            rows.iter().map(|r| r.ci_low).collect::<Vec<_>>(),
-        ),
-        Column::new(
-            "ci_high".into(),
-            rows.iter().map(|r| r.ci_high).collect::<Vec<_>>(),
-        ),
-        Column::new(
-            "n_used".into(),
-            rows.iter().map(|r| r.n_used).collect::<Vec<_>>(),
-        ),
-        Column::new(
-            "method".into(),
-            rows.iter().map(|r| r.method.clone()).collect::<Vec<_>>(),
-        ),
-        Column::new(
-            "ci_method".into(),
-            rows.iter().map(|r| r.ci_method.clone()).collect::<Vec<_>>(),
-        ),
+        column("output", rows, |r| r.output.clone()),
+        column("parameter", rows, |r| r.parameter.clone()),
+        column("measure", rows, |r| r.index.clone()),
+        column("estimate", rows, |r| r.estimate),
+        column("ci_low", rows, |r| r.ci_low),
+        column("ci_high", rows, |r| r.ci_high),
+        column("n_used", rows, |r| r.n_used),
+        column("method", rows, |r| r.method.clone()),
+        column("ci_method", rows, |r| r.ci_method.clone()),
     ];
     DataFrame::new(rows.len(), cols).map_err(pl)
 }
@@ -133,38 +106,14 @@ pub fn write_global(
         let mut df = DataFrame::new(
             c.len(),
             vec![
-                Column::new(
-                    "output".into(),
-                    c.iter().map(|r| r.output.clone()).collect::<Vec<_>>(),
-                ),
-                Column::new(
-                    "parameter".into(),
-                    c.iter().map(|r| r.parameter.clone()).collect::<Vec<_>>(),
-                ),
-                Column::new(
-                    "measure".into(),
-                    c.iter().map(|r| r.index.clone()).collect::<Vec<_>>(),
-                ),
-                Column::new(
-                    "n_base".into(),
-                    c.iter().map(|r| r.n_base).collect::<Vec<_>>(),
-                ),
-                Column::new(
-                    "estimate".into(),
-                    c.iter().map(|r| r.estimate).collect::<Vec<_>>(),
-                ),
-                Column::new(
-                    "ci_low".into(),
-                    c.iter().map(|r| r.ci_low).collect::<Vec<_>>(),
-                ),
-                Column::new(
-                    "ci_high".into(),
-                    c.iter().map(|r| r.ci_high).collect::<Vec<_>>(),
-                ),
-                Column::new(
-                    "converged".into(),
-                    c.iter().map(|r| r.converged).collect::<Vec<_>>(),
-                ),
+                column("output", c, |r| r.output.clone()),
+                column("parameter", c, |r| r.parameter.clone()),
+                column("measure", c, |r| r.index.clone()),
+                column("n_base", c, |r| r.n_base),
+                column("estimate", c, |r| r.estimate),
+                column("ci_low", c, |r| r.ci_low),
+                column("ci_high", c, |r| r.ci_high),
+                column("converged", c, |r| r.converged),
             ],
         )
         .map_err(pl)?;
@@ -199,22 +148,14 @@ pub fn write_global(
                         .to_string()
                     }),
                 ),
-                Column::new("n".into(), v.iter().map(|x| x.n).collect::<Vec<_>>()),
+                column("n", v, |x| x.n),
                 Column::new("unit".into(), text(&|x| x.unit.to_string())),
-                Column::new(
-                    "ratio".into(),
-                    v.iter()
-                        .map(|x| x.ratio.is_finite().then_some(x.ratio))
-                        .collect::<Vec<_>>(),
-                ),
+                column("ratio", v, |x| x.ratio.is_finite().then_some(x.ratio)),
                 Column::new(
                     "limiting_parameter".into(),
                     text(&|x| x.limiting_parameter.clone()),
                 ),
-                Column::new(
-                    "suggested_n".into(),
-                    v.iter().map(|x| x.suggested_n).collect::<Vec<_>>(),
-                ),
+                column("suggested_n", v, |x| x.suggested_n),
                 Column::new("rule".into(), text(&|x| x.rule.clone())),
                 Column::new("note".into(), text(&|x| x.note.clone())),
             ],
@@ -228,23 +169,11 @@ pub fn write_global(
         let mut df = DataFrame::new(
             r.len(),
             vec![
-                Column::new(
-                    "output".into(),
-                    r.iter().map(|x| x.output.clone()).collect::<Vec<_>>(),
-                ),
-                Column::new(
-                    "parameter".into(),
-                    r.iter().map(|x| x.parameter.clone()).collect::<Vec<_>>(),
-                ),
-                Column::new(
-                    "measure".into(),
-                    r.iter().map(|x| x.measure.clone()).collect::<Vec<_>>(),
-                ),
-                Column::new(
-                    "value".into(),
-                    r.iter().map(|x| x.value).collect::<Vec<_>>(),
-                ),
-                Column::new("rank".into(), r.iter().map(|x| x.rank).collect::<Vec<_>>()),
+                column("output", r, |x| x.output.clone()),
+                column("parameter", r, |x| x.parameter.clone()),
+                column("measure", r, |x| x.measure.clone()),
+                column("value", r, |x| x.value),
+                column("rank", r, |x| x.rank),
             ],
         )
         .map_err(pl)?;
@@ -256,30 +185,12 @@ pub fn write_global(
         let mut df = DataFrame::new(
             a.len(),
             vec![
-                Column::new(
-                    "output".into(),
-                    a.iter().map(|x| x.output.clone()).collect::<Vec<_>>(),
-                ),
-                Column::new(
-                    "measure_a".into(),
-                    a.iter().map(|x| x.measure_a.clone()).collect::<Vec<_>>(),
-                ),
-                Column::new(
-                    "measure_b".into(),
-                    a.iter().map(|x| x.measure_b.clone()).collect::<Vec<_>>(),
-                ),
-                Column::new(
-                    "spearman".into(),
-                    a.iter().map(|x| x.spearman).collect::<Vec<_>>(),
-                ),
-                Column::new(
-                    "kendall".into(),
-                    a.iter().map(|x| x.kendall).collect::<Vec<_>>(),
-                ),
-                Column::new(
-                    "top3_overlap".into(),
-                    a.iter().map(|x| x.top3_overlap).collect::<Vec<_>>(),
-                ),
+                column("output", a, |x| x.output.clone()),
+                column("measure_a", a, |x| x.measure_a.clone()),
+                column("measure_b", a, |x| x.measure_b.clone()),
+                column("spearman", a, |x| x.spearman),
+                column("kendall", a, |x| x.kendall),
+                column("top3_overlap", a, |x| x.top3_overlap),
             ],
         )
         .map_err(pl)?;

@@ -36,6 +36,14 @@ pub const ROW_GROUP: usize = 65_536;
 /// The grouser version written into every file.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 
+/// A column of one value per row: `f` applied to each of `rows`.
+pub(crate) fn column<R, T>(name: &str, rows: &[R], f: impl Fn(&R) -> T) -> Column
+where
+    Series: NamedFrom<Vec<T>, [T]>,
+{
+    Column::new(name.into(), rows.iter().map(f).collect::<Vec<T>>())
+}
+
 fn pl(e: PolarsError) -> io::Error {
     io::Error::other(e.to_string())
 }

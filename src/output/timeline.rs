@@ -4,7 +4,7 @@
 //! probabilities with Wilson intervals, at the end and along the traverse); reading the
 //! records they are computed from.
 
-use super::{pl, read, write_atomic};
+use super::{column, pl, read, write_atomic};
 use crate::model::Model;
 use crate::runner::timeline::{Probability, Records, TimeDerivative, TimeIndex};
 use crate::study::Study;
@@ -102,39 +102,16 @@ pub fn write_time_indices(
     let mut df = DataFrame::new(
         rows.len(),
         vec![
-            Column::new(
-                "output".into(),
-                rows.iter().map(|r| r.output.clone()).collect::<Vec<_>>(),
-            ),
-            Column::new("t_s".into(), rows.iter().map(|r| r.t).collect::<Vec<_>>()),
-            Column::new(
-                "parameter".into(),
-                rows.iter().map(|r| r.parameter.clone()).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "measure".into(),
-                rows.iter().map(|r| r.measure.clone()).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "estimate".into(),
-                rows.iter().map(|r| r.estimate).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "ci_low".into(),
-                rows.iter()
-                    .map(|r| r.ci_low.is_finite().then_some(r.ci_low))
-                    .collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "ci_high".into(),
-                rows.iter()
-                    .map(|r| r.ci_high.is_finite().then_some(r.ci_high))
-                    .collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "n_used".into(),
-                rows.iter().map(|r| r.n_used).collect::<Vec<_>>(),
-            ),
+            column("output", rows, |r| r.output.clone()),
+            column("t_s", rows, |r| r.t),
+            column("parameter", rows, |r| r.parameter.clone()),
+            column("measure", rows, |r| r.measure.clone()),
+            column("estimate", rows, |r| r.estimate),
+            column("ci_low", rows, |r| r.ci_low.is_finite().then_some(r.ci_low)),
+            column("ci_high", rows, |r| {
+                r.ci_high.is_finite().then_some(r.ci_high)
+            }),
+            column("n_used", rows, |r| r.n_used),
         ],
     )
     .map_err(pl)?;
@@ -150,27 +127,12 @@ pub fn write_time_derivatives(
     let mut df = DataFrame::new(
         rows.len(),
         vec![
-            Column::new(
-                "output".into(),
-                rows.iter().map(|r| r.output.clone()).collect::<Vec<_>>(),
-            ),
-            Column::new("t_s".into(), rows.iter().map(|r| r.t).collect::<Vec<_>>()),
-            Column::new(
-                "parameter".into(),
-                rows.iter().map(|r| r.parameter.clone()).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "derivative".into(),
-                rows.iter().map(|r| r.derivative).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "elasticity".into(),
-                rows.iter().map(|r| r.elasticity).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "uncertainty_contribution".into(),
-                rows.iter().map(|r| r.contribution).collect::<Vec<_>>(),
-            ),
+            column("output", rows, |r| r.output.clone()),
+            column("t_s", rows, |r| r.t),
+            column("parameter", rows, |r| r.parameter.clone()),
+            column("derivative", rows, |r| r.derivative),
+            column("elasticity", rows, |r| r.elasticity),
+            column("uncertainty_contribution", rows, |r| r.contribution),
         ],
     )
     .map_err(pl)?;
@@ -186,28 +148,13 @@ pub fn write_probabilities(
     let mut df = DataFrame::new(
         rows.len(),
         vec![
-            Column::new(
-                "output".into(),
-                rows.iter().map(|r| r.output.clone()).collect::<Vec<_>>(),
-            ),
-            Column::new("t_s".into(), rows.iter().map(|r| r.t).collect::<Vec<_>>()),
-            Column::new(
-                "estimate".into(),
-                rows.iter().map(|r| r.estimate).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "ci_low".into(),
-                rows.iter().map(|r| r.ci_low).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "ci_high".into(),
-                rows.iter().map(|r| r.ci_high).collect::<Vec<_>>(),
-            ),
-            Column::new("n".into(), rows.iter().map(|r| r.n).collect::<Vec<_>>()),
-            Column::new(
-                "events".into(),
-                rows.iter().map(|r| r.events).collect::<Vec<_>>(),
-            ),
+            column("output", rows, |r| r.output.clone()),
+            column("t_s", rows, |r| r.t),
+            column("estimate", rows, |r| r.estimate),
+            column("ci_low", rows, |r| r.ci_low),
+            column("ci_high", rows, |r| r.ci_high),
+            column("n", rows, |r| r.n),
+            column("events", rows, |r| r.events),
         ],
     )
     .map_err(pl)?;
