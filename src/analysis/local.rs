@@ -27,11 +27,15 @@
 //! What the guard protects against is measured by the test
 //! `eq17_guard_protects_against_step_collapse_under_cancellation`: on the uncalibrated
 //! best-supported reading (p = 6.6e-5 m, a difference of larger force terms) the printed
-//! loop's step random-walks down to about 1e-15·|x| and some derivatives come out wrong
-//! by more than 10 % (θ_en by 7e-4), while the guarded loop stays within 1e-8 of the exact
-//! derivative for every entry. Where f is computed to full relative precision (the literal
-//! reading) the printed loop is accurate too, and the secant reading is within 1e-5 on
-//! both.
+//! loop's step random-walks down to about 1e-15·|x| and its worst derivatives come out
+//! wrong by more than 10 %, while the guarded loop stays within 1e-8 of the exact
+//! derivative for every entry and the secant reading within 1e-5. Which entries the
+//! collapse hits depends on the model's rounding: θ_en's error is about 4e-8 with the
+//! batched kernels (5e-5 with the per-evaluation ones). Where f is computed to full
+//! relative precision the printed loop is accurate too: docs/paper-reproduction.md
+//! ("Eq. 17 and central differences versus the exact derivative") gives its current worst
+//! errors at the paper's reference point, 3.2e-7 on the literal reading and 1.3e-7 on the
+//! calibrated best-supported one (the guarded loop's: 8.3e-10 and 2.4e-10).
 //!
 //! Further guards:
 //! - the step never exceeds `max_relative_step`·|x| (1 at x = 0);
