@@ -209,4 +209,57 @@ fn calibrate_command_fits_the_grousered_wheel() {
         fit[1],
         fit[2]
     );
+
+    // refit = "identifiable": the subset is refitted, again without what a refit leaves
+    // undetermined, until the data determine every refitted parameter; then exit 0, and
+    // calibration.parquet marks exactly the refitted parameters as fitted.
+    let refit = tmp.0.join("dp-refit.toml");
+    std::fs::write(
+        &refit,
+        std::fs::read_to_string(&dp_only)
+            .unwrap()
+            .replace("[calibration]", "[calibration]\nrefit = \"identifiable\""),
+    )
+    .unwrap();
+    let (r, text) = calibrate(&refit, &tmp.0.join("dp-refit"));
+    assert_eq!(r.status.code(), Some(0), "{text}");
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("refit of the identifiable subset ("))
+        .unwrap_or_else(|| panic!("no refit line:\n{text}"));
+    let subset: Vec<&str> = line["refit of the identifiable subset (".len()..]
+        .split(')')
+        .next()
+        .unwrap()
+        .split(", ")
+        .collect();
+    assert!(!subset.is_empty() && subset.len() < 7, "{line}");
+    assert!(
+        text.contains(&format!(
+            "identifiability: the data determine all {} fitted parameters",
+            subset.len()
+        )),
+        "{text}"
+    );
+    let cal = grouser::output::read(&tmp.0.join("dp-refit/calibration.parquet")).unwrap();
+    let col = |name: &str| -> Vec<String> {
+        cal.column(name)
+            .unwrap()
+            .str()
+            .unwrap()
+            .iter()
+            .map(|v| v.unwrap().to_string())
+            .collect()
+    };
+    assert_eq!(cal.height(), 7, "every parameter of the full fit is listed");
+    let mut got: Vec<String> = col("parameter")
+        .into_iter()
+        .zip(col("fitted"))
+        .filter(|(_, f)| f == "true")
+        .map(|(p, _)| p)
+        .collect();
+    got.sort();
+    let mut want: Vec<String> = subset.iter().map(|s| s.to_string()).collect();
+    want.sort();
+    assert_eq!(got, want, "calibration.parquet's fitted parameters");
 }

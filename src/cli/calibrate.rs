@@ -106,27 +106,38 @@ pub(super) fn cmd_calibrate(path: &Path, out: Option<PathBuf>) -> Result<u8, Fai
     let full = run(&base, &obs, &all_fit).map_err(fail)?;
     // The fit that is reported, validated and held out: the full one, or (refit =
     // "identifiable") the parameters the data determine, the others fixed at their starts.
-    let fit: Vec<FitParam> = if spec.refit_identifiable {
-        all_fit
-            .iter()
-            .zip(&full.identifiability.identifiable)
-            .filter(|(_, keep)| **keep)
-            .map(|(f, _)| f.clone())
-            .collect()
-    } else {
-        all_fit.clone()
-    };
-    if fit.is_empty() {
-        return Err(Fail(
-            1,
-            "error: the data determine none of the fitted parameters: nothing to refit".into(),
-        ));
+    // A refit can leave a parameter undetermined that looked determined beside the others
+    // (two parameters that trade off once a third is fixed): refit again without it, until
+    // every refitted parameter is determined (at most one pass per parameter).
+    let mut fit = all_fit.clone();
+    let mut c = full.clone();
+    let mut passes: Vec<String> = Vec::new();
+    if spec.refit_identifiable {
+        while c.identifiability.identifiable.iter().any(|k| !k) {
+            let keep: Vec<FitParam> = fit
+                .iter()
+                .zip(&c.identifiability.identifiable)
+                .filter(|(_, keep)| **keep)
+                .map(|(f, _)| f.clone())
+                .collect();
+            if keep.is_empty() {
+                return Err(Fail(
+                    1,
+                    "error: the data determine none of the fitted parameters: nothing to refit"
+                        .into(),
+                ));
+            }
+            fit = keep;
+            c = run(&base, &obs, &fit).map_err(fail)?;
+            passes.push(
+                c.params
+                    .iter()
+                    .map(|&i| key(i))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            );
+        }
     }
-    let c = if spec.refit_identifiable {
-        run(&base, &obs, &fit).map_err(fail)?
-    } else {
-        full.clone()
-    };
 
     // Predictions on the fitted trials, the validation sets and the held-out slip levels.
     let mut sets: Vec<(String, Vec<Residual>)> = Vec::new();
@@ -209,12 +220,21 @@ pub(super) fn cmd_calibrate(path: &Path, out: Option<PathBuf>) -> Result<u8, Fai
     let (mut undetermined, mut by_prior) = report_identifiability(&full, &all_fit, &key);
     if spec.refit_identifiable {
         println!(
-            "refit of the identifiable subset ({}), the others fixed at their start values:",
+            "refit of the identifiable subset ({}), the others fixed at their start values{}:",
             c.params
                 .iter()
                 .map(|&i| key(i))
                 .collect::<Vec<_>>()
-                .join(", ")
+                .join(", "),
+            if passes.len() > 1 {
+                format!(
+                    " ({} passes: {}; a pass drops what the previous one left undetermined)",
+                    passes.len(),
+                    passes.join(" -> ")
+                )
+            } else {
+                String::new()
+            }
         );
         (undetermined, by_prior) = report_identifiability(&c, &fit, &key);
     }
@@ -292,6 +312,13 @@ pub(super) fn cmd_calibrate(path: &Path, out: Option<PathBuf>) -> Result<u8, Fai
             (
                 "at_bound",
                 rows.iter().map(|&j| full.at_bound[j].to_string()).collect(),
+            ),
+            (
+                // false: held at its start value by refit = "identifiable".
+                "fitted",
+                rows.iter()
+                    .map(|&j| fitted_value(j).is_some().to_string())
+                    .collect(),
             ),
         ],
         vec![],
