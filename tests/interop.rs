@@ -218,6 +218,33 @@ fn analyze_reads_csv_and_npy_outputs_into_its_own_folder_and_records_their_hash(
     assert!(from_csv.equals_missing(&from_npy));
     assert!(from_csv.height() > 0);
 
+    // --out naming a run's folder (it holds the run's manifest.txt) is refused: the
+    // analysis would replace the run's tables beside its own samples.
+    let run_dir = t.join("a-run");
+    fs::create_dir_all(&run_dir).unwrap();
+    fs::write(run_dir.join("manifest.txt"), "grouser manifest\n").unwrap();
+    let o = grouser(
+        t.path(),
+        &[
+            "analyze",
+            &study,
+            "--outputs",
+            s(&npy),
+            "--out",
+            s(&run_dir),
+        ],
+    );
+    expect_code(&o, 2, "analyze into a run folder");
+    assert!(
+        stderr(&o).contains(&format!(
+            "--out {}: this is the output folder of a `grouser run`",
+            s(&run_dir)
+        )),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!run_dir.join("sobol.parquet").exists());
+
     // A wrong extension and a missing output column are errors naming the file.
     let txt = t.join("outputs.txt");
     fs::write(&txt, &out).unwrap();

@@ -20,6 +20,20 @@ fn default_dir(study: &Study, outputs: &Path) -> PathBuf {
     study.output.join(format!("analyze-{stem}"))
 }
 
+/// A run's folder (it holds the run's manifest.txt) is not a place for an analysis of
+/// other data: its sobol.parquet and rankings.parquet would be replaced next to the run's
+/// own samples.parquet, dgsm.parquet and local.parquet, all with the same study metadata.
+fn refuse_run_folder(dir: &Path, default: &Path) -> Result<(), Fail> {
+    if dir.join("manifest.txt").exists() {
+        return Err(Fail::input(format!(
+            "--out {}: this is the output folder of a `grouser run` (it holds manifest.txt), and analysing other outputs there would overwrite the run's analysis tables beside its own samples; choose another folder, e.g. --out {} (the default)",
+            dir.display(),
+            default.display()
+        )));
+    }
+    Ok(())
+}
+
 /// Whether `given` holds grouser's own design values (a CSV of them reads back exactly;
 /// a tool that rounds to 15 significant digits still counts).
 fn same_rows(given: &[Vec<f64>], ours: &[Vec<f64>]) -> bool {
@@ -201,12 +215,13 @@ pub(super) fn cmd_analyze(
             ),
         ));
     }
+    let dir = out.unwrap_or_else(|| default_dir(&study, outputs));
+    check_out(&dir, "the output folder")?;
+    refuse_run_folder(&dir, &default_dir(&study, outputs))?;
     let res = grouser::runner::analyze::analyze(&study, None, &names, &ev, None);
     for w in &res.warnings {
         eprintln!("warning: {w}");
     }
-    let dir = out.unwrap_or_else(|| default_dir(&study, outputs));
-    check_out(&dir, "the output folder")?;
     let _lock = lock_folder(&dir)?;
     let mut md = output::study_metadata(&study, model.as_ref(), rows as u64);
     md.extend(md_extra);

@@ -123,27 +123,30 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
-    /// Write a study's design as Parquet (parameters per row, no model evaluation), for an
-    /// external model to evaluate.
+    /// Write a study's design (parameters per row, no model evaluation) for an external
+    /// model to evaluate: Parquet, CSV or NumPy .npy, chosen by the file's extension.
     Sample {
         /// The study file (TOML) whose design is written.
         study: PathBuf,
-        /// Output file (default: OUT/design.parquet).
+        /// Output file: .parquet, .csv or .npy (default: OUT/design.parquet).
         #[arg(long)]
         out: Option<PathBuf>,
     },
-    /// Run a study's analyses on outputs produced by an external model: a Parquet file with
-    /// a `sample` column and one numeric column per output.
+    /// Run a study's analyses on outputs produced by an external model: Parquet or CSV (a
+    /// `sample` column and one numeric column per output) or .npy (one column per output,
+    /// in sample order), chosen by the file's extension.
     Analyze {
         /// The study file (TOML) whose analyses are run.
         study: PathBuf,
-        /// The external model's outputs, one row per design sample.
+        /// The external model's outputs (.parquet, .csv or .npy), one row per design sample.
         #[arg(long)]
         outputs: PathBuf,
-        /// The design file written by `grouser sample`, checked against the study.
+        /// The design rows the outputs belong to (.parquet, .csv or .npy): grouser's own,
+        /// checked against the study, or another tool's (SALib's Saltelli layout).
         #[arg(long)]
         design: Option<PathBuf>,
-        /// Output directory for the analysis tables (default: the study's output).
+        /// Output folder for the analysis tables (default: OUT/analyze-<outputs file stem>,
+        /// OUT being the study's output); a run's own folder is refused.
         #[arg(long)]
         out: Option<PathBuf>,
     },
@@ -245,6 +248,12 @@ pub fn main() -> ExitCode {
         unsafe { std::env::set_var(var, n) };
     }
     signals::install();
+    // A closed stdout (`grouser completions bash | head`, `grouser local … | head`) ends the
+    // process quietly, as it does for any Unix filter, instead of a panic in `println!`
+    // (exit 101). Results reach stdout only after every file is committed.
+    // SAFETY: restoring the default disposition of one signal; no handler is replaced that
+    // another part of the program relies on (signal-hook handles only SIGINT and SIGTERM).
+    unsafe { libc::signal(libc::SIGPIPE, libc::SIG_DFL) };
     let r = match cli.command {
         Command::Run {
             study,

@@ -192,7 +192,7 @@ pub(super) fn check(
             span,
             "correlation",
             "the PCE expands in independent germs and cannot represent correlated inputs",
-            "remove pce under [analysis] (regression and Shapley effects work with correlated inputs)",
+            "remove pce under [analysis]; regression = true (SRC, SRRC, PRCC) stays meaningful with correlated inputs (grouser does not compute Shapley effects yet)",
         );
     }
 }
