@@ -2,8 +2,10 @@
 //! `scripts/browser/chromium.sh` when missing) opens the report.html of fresh runs, takes a
 //! screenshot, and dumps the DOM. The screenshot must not be blank (enough non-white
 //! pixels, the figures' colours present), and the DOM must hold every expected figure with
-//! its title and axis labels as rendered text. Nothing is skipped: without a browser the
-//! test fails with the install script's output.
+//! its title and axis labels as rendered text. Installing Chromium needs root (or sudo) and
+//! network, so the test is `#[ignore]`d in a plain `cargo test` (listed with the reason) and
+//! run by the full suite (`cargo test --release -- --include-ignored`, `.ci/run`): there
+//! nothing is skipped, and without a browser the test fails with the install script's output.
 
 mod common;
 
@@ -97,6 +99,7 @@ fn figure_texts(dom: &str, id: &str) -> Option<Vec<String>> {
 }
 
 #[test]
+#[ignore = "needs Chromium, or root and network to install it (scripts/browser/chromium.sh); the full suite runs it: cargo test --release -- --include-ignored (bash .ci/run)"]
 fn headless_chromium_renders_every_figure_with_its_title_and_axis_labels() {
     let tmp = TempDir::new("chromium");
     let cases = [
