@@ -622,7 +622,7 @@ fn killed_run_resumes_to_identical_bytes() {
         &["run", st, "--out", s(&killed), "--threads", "1"],
     );
     expect_code(&resumed, 0, "resumed run");
-    let want = format!("; {} resumed from checkpoints", done * 256);
+    let want = format!("\n  {} resumed from checkpoints", done * 256);
     assert!(
         stdout(&resumed).contains(&want),
         "expected {want:?} in\n{}",
@@ -635,7 +635,7 @@ fn killed_run_resumes_to_identical_bytes() {
     );
     expect_code(&full, 0, "uninterrupted run");
     assert!(
-        stdout(&full).contains("; 0 resumed from checkpoints"),
+        stdout(&full).contains("\n  0 resumed from checkpoints"),
         "{}",
         stdout(&full)
     );
@@ -701,7 +701,7 @@ fn changed_study_refuses_to_resume_until_fresh() {
     let fresh = grouser(tmp.path(), &["run", s(&f), "--out", s(&out), "--fresh"]);
     expect_code(&fresh, 0, "--fresh");
     assert!(
-        stdout(&fresh).contains("; 0 resumed from checkpoints"),
+        stdout(&fresh).contains("\n  0 resumed from checkpoints"),
         "{}",
         stdout(&fresh)
     );
@@ -823,7 +823,7 @@ fn rows_outside_the_domain_are_recorded_and_exit_3() {
     assert_eq!(failed, 21, "m = -1.00, -0.95, ..., 0.00");
     let out = stdout(&o);
     assert!(
-        out.contains(&format!(", {failed} failed\n")),
+        out.contains(&format!(" resumed from checkpoints, {failed} failed;")),
         "summary counts the failures:\n{out}"
     );
     // The breakdown groups the reasons without their values, with an example.
@@ -1458,7 +1458,8 @@ fn docs_examples_validate_and_cited_paths_exist() {
 
 /// No bundled study produces a physically impossible output without saying so: every
 /// study in studies/ runs, and where the run reports physically impossible rows, the study
-/// file says so itself.
+/// file says so itself. Every study with global indices is converged by its own rule, and
+/// what a run prints on stdout fits 100 columns.
 #[test]
 fn bundled_studies_say_when_outputs_are_physically_impossible() {
     let tmp = TempDir::new("bundled");
@@ -1484,10 +1485,37 @@ fn bundled_studies_say_when_outputs_are_physically_impossible() {
             stderr(&o)
         );
         let err = stderr(&o);
+        let out = stdout(&o);
+        // Bundled studies are sized to converge: a study with global indices (Sobol' or
+        // Morris) prints a verdict per ranked output, and every verdict says converged.
+        let ranked = out
+            .lines()
+            .filter(|l| l.contains(": ranked by ST (") || l.contains(": ranked by mu* ("))
+            .count();
+        if ranked > 0 {
+            let verdicts: Vec<&str> = out
+                .lines()
+                .filter(|l| l.trim_start().starts_with("convergence: "))
+                .collect();
+            assert_eq!(
+                verdicts.len(),
+                ranked,
+                "{name}: one verdict per ranked output\n{out}"
+            );
+            assert!(
+                verdicts
+                    .iter()
+                    .all(|v| v.trim_start().starts_with("convergence: converged at n = ")),
+                "{name} is not converged by its own rule:\n{out}"
+            );
+        }
+        assert!(out.contains("convergence"), "{name}: no verdict\n{out}");
+        // The results on stdout fit 100 columns (tables, verdicts, the run's summary).
+        let wide: Vec<&str> = out.lines().filter(|l| l.chars().count() > 100).collect();
         assert!(
-            stdout(&o).contains("convergence"),
-            "{name}: no verdict\n{}",
-            stdout(&o)
+            wide.is_empty(),
+            "{name}: lines wider than 100 columns:\n{}",
+            wide.join("\n")
         );
         if err.contains("physically impossible") {
             assert!(
@@ -1645,4 +1673,38 @@ sobol = {{ bootstrap = 200, confidence = 0.95 }}
         samples >= 20 && saw_worker,
         "the run was sampled {samples} times (worker seen: {saw_worker}); most threads seen: {worst:?}"
     );
+}
+
+/// `grouser completions` and `grouser man` print what their names say, and a reader that
+/// closes the pipe early (`grouser completions bash | head`) ends the process quietly, by
+/// SIGPIPE as for any Unix filter, not by a panic (exit 101) in the write.
+#[test]
+fn completions_and_man_page_print_and_a_closed_pipe_is_not_a_panic() {
+    let o = Command::new(BIN)
+        .args(["completions", "bash"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0));
+    assert!(stdout(&o).contains("_grouser()") && stdout(&o).contains("complete -F _grouser"));
+    let o = Command::new(BIN).arg("man").output().unwrap();
+    assert_eq!(o.status.code(), Some(0));
+    assert!(stdout(&o).contains(".TH grouser 1"), "{}", stdout(&o));
+    for args in [&["completions", "bash"][..], &["man"][..]] {
+        let mut child = Command::new(BIN)
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take()); // the reader is gone before grouser writes
+        let o = child.wait_with_output().unwrap();
+        use std::os::unix::process::ExitStatusExt;
+        assert!(
+            o.status.success() || o.status.signal() == Some(13),
+            "{args:?} into a closed pipe: {:?}\n{}",
+            o.status,
+            stderr(&o)
+        );
+        assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
+    }
 }

@@ -174,7 +174,7 @@ fn damaged_copied_and_unrecorded_chunks_are_named_moved_aside_and_recomputed() {
     }
     let summary = String::from_utf8_lossy(&o.stdout);
     assert!(
-        summary.contains("; 1280 resumed from checkpoints"),
+        summary.contains("\n  1280 resumed from checkpoints"),
         "{summary}"
     );
     assert_eq!(bytes(&out.join("samples.parquet")), reference);
@@ -397,7 +397,7 @@ fn fresh_deletes_only_the_files_the_manifest_names() {
         stderr(&o)
     );
     let summary = String::from_utf8_lossy(&o.stdout);
-    assert!(summary.contains("; 512 resumed"), "{summary}");
+    assert!(summary.contains("\n  512 resumed"), "{summary}");
     assert_eq!(bytes(&out.join("samples.parquet")), reference);
     // ... and another study's chunks without a manifest are neither mixed nor deleted.
     fs::remove_file(out.join("manifest.txt")).unwrap();
@@ -810,6 +810,32 @@ fn bad_input_exits_2_under_every_command() {
     }
 }
 
+/// Item 14: a seed anywhere in 0..=2^64-1 validates, runs and is written back exactly
+/// (seeds at and above 2^63 once failed with "expected a non-negative integer, found an
+/// integer"); 2^64 is refused on its key.
+#[test]
+fn seeds_up_to_2_pow_64_minus_1_run_and_are_recorded_exactly() {
+    let tmp = TempDir::new("seed64");
+    for seed in ["9223372036854775808", "18446744073709551615"] {
+        let study = study_copy(&tmp, "small.toml", |t| {
+            t.replace("seed = 11", &format!("seed = {seed}"))
+        });
+        let out = tmp.join(&format!("out-{seed}"));
+        let o = grouser(tmp.path(), &["run", s(&study), "--out", s(&out)]);
+        expect_code(&o, 0, &format!("run with seed {seed}"));
+        assert_eq!(
+            metadata(&out.join("samples.parquet"), "grouser.seed").as_deref(),
+            Some(seed)
+        );
+    }
+    let study = study_copy(&tmp, "small.toml", |t| {
+        t.replace("seed = 11", "seed = 18446744073709551616")
+    });
+    let o = grouser(tmp.path(), &["validate", s(&study)]);
+    expect_code(&o, 2, "seed 2^64");
+    assert!(stderr(&o).contains("seed"), "{}", stderr(&o));
+}
+
 // ---------------------------------------------------------------------------------------
 // 12. SIGINT and SIGTERM
 
@@ -849,7 +875,7 @@ fn sigint_and_sigterm_print_one_line_remove_temp_files_and_exit_130_143() {
         expect_code(&r, 0, "the printed resume command");
         let summary = String::from_utf8_lossy(&r.stdout);
         assert!(
-            summary.contains(" resumed from checkpoints") && !summary.contains("; 0 resumed"),
+            summary.contains(" resumed from checkpoints") && !summary.contains("\n  0 resumed"),
             "{summary}"
         );
     }

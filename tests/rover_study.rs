@@ -231,7 +231,9 @@ fn runs_print_their_results() {
         .next()
         .unwrap()
         .lines()
-        .skip(2)
+        .skip_while(|l| !l.starts_with("parameter "))
+        .skip(1)
+        .filter(|l| !l.starts_with(' ')) // a note on lines of its own below its row
         .map(|l| {
             l.split_whitespace()
                 .nth(1)

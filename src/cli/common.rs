@@ -124,3 +124,14 @@ pub(super) fn append_run_log(dir: &Path, line: &str) -> std::io::Result<()> {
     let mut f = files::append_nofollow(&path)?;
     writeln!(f, "{line}").map_err(|e| files::io_kind_at("append to", &path, e))
 }
+
+/// Print `text` on stdout in lines of at most 100 columns: each of its lines broken at
+/// spaces, continuation lines indented two spaces more than the line they continue.
+pub(super) fn say(text: &str) {
+    for line in text.lines() {
+        let indent = line.len() - line.trim_start().len();
+        for l in grouser::output::summary::wrap(line.trim_start(), indent, indent + 2) {
+            println!("{l}");
+        }
+    }
+}

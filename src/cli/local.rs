@@ -72,6 +72,9 @@ pub(super) fn print_tables(study: &Study, model: &dyn Model, r: &LocalResult) {
         .map(|&j| model.outputs()[j].key)
         .collect();
     if !rest.is_empty() {
-        println!("(the tables of {} are in local.parquet)", rest.join(", "));
+        super::common::say(&format!(
+            "(the tables of {} are in local.parquet)",
+            rest.join(", ")
+        ));
     }
 }

@@ -6,7 +6,9 @@
 //! already there is verified (`ParquetChunkStore::open`): a damaged one is named, moved
 //! aside and recomputed.
 
-use super::common::{Fail, append_run_log, check_memory, check_out, hostname, load, lock_folder};
+use super::common::{
+    Fail, append_run_log, check_memory, check_out, hostname, load, lock_folder, say,
+};
 use super::exit;
 use super::progress::{Progress, duration, rate};
 use super::signals::{self, RunProgress};
@@ -197,15 +199,15 @@ pub(super) fn cmd_run(
         ),
     )?;
     if design.is_empty() {
-        println!(
+        say(&format!(
             "{}: local design, no sampled rows: the local analysis at the base point, {} total -> {}",
             study.name,
             duration(wall),
             dir.display()
-        );
+        ));
     } else {
-        println!(
-            "{}: {} rows evaluated in {} ({} on {n_threads} threads); {} resumed from checkpoints, {failed_total} failed\n  total wall time {} ({} of it assembling and analysing) -> {}",
+        say(&format!(
+            "{}: {} rows evaluated in {} ({} on {n_threads} threads)\n  {} resumed from checkpoints, {failed_total} failed; total wall time {} ({} of it assembling and analysing)\n  -> {}",
             study.name,
             summary.evaluated,
             duration(eval_s),
@@ -214,7 +216,7 @@ pub(super) fn cmd_run(
             duration(wall),
             duration(analysis_started.elapsed().as_secs_f64()),
             dir.display()
-        );
+        ));
     }
     if report {
         if shard.is_some() {
@@ -413,7 +415,7 @@ pub(super) fn finish_outputs(
         progress.phase("reading the evaluated rows back");
         let ev = output::global::read_evaluated(&root.join("samples.parquet"), study, model)?;
         progress.phase(&format!(
-            "global analyses of {} outputs over {} rows (Sobol' with its intervals and convergence, ...)",
+            "global analyses of {} outputs over {} rows",
             names.len(),
             ev.valid.len()
         ));
@@ -445,7 +447,7 @@ pub(super) fn finish_outputs(
                 tabled.push(o.key);
             }
         }
-        println!("wrote {}", files.join(", "));
+        print_wrote(&files);
     } else {
         let outs: Vec<&str> = names.iter().map(String::as_str).collect();
         res.verdicts = analyze::verdicts(study, &outs, &res);
@@ -467,7 +469,7 @@ pub(super) fn finish_outputs(
             .retain(|n| !super::timeline::FILES.contains(&n.as_str()) || files.contains(n));
         manifest.write(&root.join("manifest.txt"))?;
         if !files.is_empty() {
-            println!("wrote {}", files.join(", "));
+            print_wrote(&files);
         }
     }
     progress.done();
@@ -556,4 +558,11 @@ fn implausible_rows(
         a.of = valid;
     }
     Ok(all)
+}
+
+/// The tables a phase wrote, as lines of at most 100 columns.
+fn print_wrote(files: &[String]) {
+    for l in output::summary::wrap(&format!("wrote {}", files.join(", ")), 0, 2) {
+        println!("{l}");
+    }
 }

@@ -97,9 +97,11 @@ pub fn rankings(res: &GlobalResults, output: &str, label: &str) -> String {
     let how = match gname {
         "ST" => format!("ranked by ST (Sobol', N = {n} base rows, 95 % intervals)"),
         "mu_star" => format!("ranked by mu* (Morris, {n} elementary effects, 95 % intervals)"),
-        _ => "ranked by |∂f/∂x|·σ at the base point (σ: the [vary] spread)".into(),
+        _ => "ranked by |df/dx|·σ_vary at the base point (the total derivative through derived parameters times the [vary] sd)".into(),
     };
-    let _ = writeln!(s, "{label}: {how}");
+    for l in wrap(&format!("{label}: {how}"), 0, 2) {
+        let _ = writeln!(s, "{l}");
+    }
     let has = |m: &str| params.iter().any(|p| local(p, m).is_some());
     let (uc, el) = (has("spread_contribution"), has("elasticity"));
     let second = if gname == "ST" { "S1" } else { "" };
@@ -111,7 +113,7 @@ pub fn rankings(res: &GlobalResults, output: &str, label: &str) -> String {
         let _ = write!(s, " {:<24}", "S1 [95 % CI]");
     }
     if uc {
-        let _ = write!(s, " {:>10}", "|∂f/∂x|·σ");
+        let _ = write!(s, " {:>14}", "|df/dx|·σ_vary");
     }
     if el {
         let _ = write!(s, " {:>10}", "elasticity");
@@ -135,7 +137,7 @@ pub fn rankings(res: &GlobalResults, output: &str, label: &str) -> String {
         }
         if uc {
             let v = local(p, "spread_contribution").unwrap_or(f64::NAN);
-            let _ = write!(s, " {:>10}", sci(v));
+            let _ = write!(s, " {:>14}", sci(v));
         }
         if el {
             let v = local(p, "elasticity").unwrap_or(f64::NAN);
@@ -159,7 +161,7 @@ pub fn rankings(res: &GlobalResults, output: &str, label: &str) -> String {
         .map(|a| {
             format!(
                 "{} {:.2}/{:.2}",
-                a.measure_a.replace("spread_contribution", "|∂f/∂x|·σ"),
+                a.measure_a.replace("spread_contribution", "|df/dx|·σ_vary"),
                 a.spearman,
                 a.kendall
             )
@@ -186,7 +188,7 @@ pub fn rankings(res: &GlobalResults, output: &str, label: &str) -> String {
 
 /// `text` broken at spaces into lines of at most 100 columns: the first indented by
 /// `first`, the others by `rest` spaces.
-fn wrap(text: &str, first: usize, rest: usize) -> Vec<String> {
+pub fn wrap(text: &str, first: usize, rest: usize) -> Vec<String> {
     let mut lines = Vec::new();
     let mut line = " ".repeat(first);
     let mut empty = true;
@@ -560,7 +562,7 @@ mod tests {
         assert!(lines[4].starts_with("   3 n0"), "{t}");
         assert!(t.contains("4.20e-4") && t.contains("-8.99"), "{t}");
         assert!(
-            t.contains("agreement with ST (Spearman/Kendall): |∂f/∂x|·σ 0.99/0.96"),
+            t.contains("agreement with ST (Spearman/Kendall): |df/dx|·σ_vary 0.99/0.96"),
             "{t}"
         );
         assert!(t.contains("NOT converged at N = 1024"), "{t}");

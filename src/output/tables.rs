@@ -122,17 +122,20 @@ pub fn render_local(model: &dyn Model, r: &LocalResult, output: usize) -> String
     } else {
         String::new()
     };
+    let mut legend = String::from("σ_data: the data files' sd (not the [vary] spread)");
     if with_eq17 {
-        let _ = writeln!(
-            s,
-            "Eq. 17: the {} loop (analysis.local.eq17: guarded, printed or printed-secant); σ: the data files' sd",
+        legend = format!(
+            "Eq. 17: the {} loop (analysis.local.eq17: guarded, printed or printed-secant); {legend}",
             r.eq17_loop.label()
         );
     }
+    for l in super::summary::wrap(&legend, 0, 2) {
+        let _ = writeln!(s, "{l}");
+    }
     let _ = writeln!(
         s,
-        "{:<pw$} {:>11}{eq17_head} {:>10} {:>10} {:>8}  note",
-        "parameter", "exact (AD)", "elasticity", "|∂f/∂x|·σ", "stencil"
+        "{:<pw$} {:>11}{eq17_head} {:>10} {:>14} {:>8}  note",
+        "parameter", "exact (AD)", "elasticity", "|∂f/∂x|·σ_data", "stencil"
     );
     for k in idx {
         let row = r.row(k, output);
@@ -154,7 +157,7 @@ pub fn render_local(model: &dyn Model, r: &LocalResult, output: usize) -> String
             String::new()
         };
         let line = format!(
-            "{:<pw$} {:>11.3e}{eq17_cells} {:>10} {:>10} {:>8}  {}",
+            "{:<pw$} {:>11.3e}{eq17_cells} {:>10} {:>14} {:>8}",
             specs[k].key,
             row.derivative(),
             row.elasticity
@@ -164,9 +167,18 @@ pub fn render_local(model: &dyn Model, r: &LocalResult, output: usize) -> String
                 .map(|u| format!("{u:.2e}"))
                 .unwrap_or_else(|| "-".into()),
             row.fd_stencil.label(),
-            note
         );
-        let _ = writeln!(s, "{}", line.trim_end());
+        // A note that does not fit the 100 columns goes on lines of its own below the row.
+        if note.is_empty() {
+            let _ = writeln!(s, "{line}");
+        } else if line.chars().count() + 2 + note.chars().count() <= 100 {
+            let _ = writeln!(s, "{line}  {note}");
+        } else {
+            let _ = writeln!(s, "{line}");
+            for l in super::summary::wrap(&note, 4, 4) {
+                let _ = writeln!(s, "{l}");
+            }
+        }
     }
     s
 }
