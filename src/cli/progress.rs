@@ -142,6 +142,9 @@ impl Observer for Progress {
             let now = Instant::now();
             *p.start.lock().unwrap_or_else(|e| e.into_inner()) = now;
             *p.last.lock().unwrap_or_else(|e| e.into_inner()) = now;
+            if total == 0 {
+                return; // a local design: no rows to evaluate, the phases say what runs
+            }
             eprintln!(
                 "progress: evaluating {} of {total} rows ({done} done by an earlier run); a line every {}",
                 total - done.min(total),

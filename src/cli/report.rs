@@ -16,12 +16,12 @@ pub(super) fn cmd_report(dir: &Path) -> Result<u8, Fail> {
     for n in &r.notes {
         eprintln!("note: {n}");
     }
-    println!(
+    super::common::say(&format!(
         "wrote {} ({} figures from {}; SVG files in {})",
         dir.join("report.html").display(),
         r.figures.len(),
         r.tables.join(", "),
         dir.join("figures").display()
-    );
+    ));
     Ok(0)
 }
