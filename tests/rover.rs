@@ -560,3 +560,90 @@ fn adaptive_derivatives_are_finite_and_converged() {
         }
     }
 }
+
+/// The default traverse (KHM, Wong–Reece contact on the paper's soil, speed drive, DOPRI5 at
+/// rtol 1e-6, 10 s) gives the figures docs/rover.md prints, so that a change of the model's
+/// physics or defaults shows here and in the docs together (regenerate both).
+#[test]
+fn the_default_traverse_gives_the_documented_figures() {
+    let m = RoverModel::new(RoverOptions::new(variant(WONG, DriveKind::Speed)));
+    let x = params(m.registry(), &[KHM, PAPER_SOIL, TRAVERSE], &[]);
+    let (y, _) = run(&m, &x, &[]);
+    // docs/rover.md, "Convergence at the defaults": the default row.
+    for (k, want, tol) in [
+        (out::X, 0.543259081, 1e-9),
+        (out::SLIP_MEAN, 0.206118782, 1e-9),
+        (out::ENERGY, 2.2096110, 1e-7),
+    ] {
+        assert!(
+            (y[k] - want).abs() <= tol,
+            "output {k}: {} against the documented {want}",
+            y[k]
+        );
+    }
+    assert!(y[out::ENERGY_RESIDUAL].abs() < 1e-6 * y[out::ENERGY]);
+}
+
+/// The target-distance event: t_target is the time the path length reaches the target
+/// (located on the dense output), `reached` is set, and with stop_at_target the traverse
+/// ends there, at that distance.
+#[test]
+fn the_target_distance_is_located_on_the_trajectory() {
+    let v = variant(WONG, DriveKind::Speed);
+    let m = RoverModel::new(RoverOptions::new(v));
+    let x = params(m.registry(), &[KHM, PAPER_SOIL, TRAVERSE], &[]);
+    let (y, _) = run(&m, &x, &[]);
+    let target = RoverOptions::new(v).events.target_distance;
+    let t_hit = y[out::T_TARGET];
+    assert_eq!(y[out::REACHED], 1.0);
+    assert!(t_hit > 0.0 && t_hit < 10.0, "t_target {t_hit}");
+    // The trajectory sampled at t_target is at the target distance.
+    let (_, rec) = run(&m, &x, &[t_hit]);
+    let d = col(&m, &rec, 0, "distance");
+    assert!((d - target).abs() < 1e-9, "distance {d} at t_target");
+    // Stopping there: the traverse ends at t_target with the distance travelled = target.
+    let mut o = RoverOptions::new(v);
+    o.events.stop_at_target = true;
+    let stop = RoverModel::new(o);
+    let (ys, _) = run(&stop, &x, &[]);
+    assert_eq!(ys[out::REACHED], 1.0);
+    assert!(
+        (ys[out::T_STOP] - t_hit).abs() < 1e-6,
+        "t_stop {}",
+        ys[out::T_STOP]
+    );
+    assert!(
+        (ys[out::DISTANCE] - target).abs() < 1e-6,
+        "{}",
+        ys[out::DISTANCE]
+    );
+    // Never reached: t_target is the end time and reached is 0.
+    let mut far = RoverOptions::new(v);
+    far.events.target_distance = 100.0;
+    let (yf, _) = run(&RoverModel::new(far), &x, &[]);
+    assert_eq!((yf[out::REACHED], yf[out::T_TARGET]), (0.0, 10.0));
+}
+
+/// The tip-over event: a side slope rolls the rover (the downhill wheels carry more load and
+/// sink deeper); past the roll limit the traverse ends as tipped, with tilt_max beyond the
+/// limit, and below the limit it runs to the end.
+#[test]
+fn a_roll_past_the_limit_ends_the_traverse_as_tipped() {
+    let v = variant(WONG, DriveKind::Speed);
+    let m = RoverModel::new(RoverOptions::new(v));
+    let x = params(
+        m.registry(),
+        &[KHM, PAPER_SOIL, TRAVERSE],
+        &[("side_slope", 10f64.to_radians())],
+    );
+    let (y, _) = run(&m, &x, &[]);
+    let tilt = y[out::TILT_MAX];
+    assert_eq!(y[out::TIPPED], 0.0);
+    assert!(tilt > 0.0 && tilt < 1.0, "tilt_max {tilt}");
+    let mut o = RoverOptions::new(v);
+    o.events.tip_roll = 0.5 * tilt;
+    let (yt, _) = run(&RoverModel::new(o), &x, &[]);
+    assert_eq!(yt[out::TIPPED], 1.0);
+    assert!(yt[out::T_STOP] < 10.0, "t_stop {}", yt[out::T_STOP]);
+    assert!(yt[out::TILT_MAX] > 0.5 * tilt);
+}

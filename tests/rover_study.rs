@@ -2,7 +2,7 @@
 //! traverse equal the indices of the final outputs, local derivatives along the trajectory
 //! at the end equal the AD derivatives of the final outputs, probabilities of the
 //! indicator outputs count the independent rows, and every table is byte-identical
-//! whatever the thread count and chunk size; a run prints its results (the sweep table of
+//! whatever the thread count, chunk size or shard split; a run prints its results (the sweep table of
 //! a small grid, the local tables of a local study) on stdout.
 
 use polars::prelude::*;
@@ -72,6 +72,26 @@ fn time_resolved_tables_agree_with_the_final_ones_and_are_deterministic() {
         "--chunk",
         "16",
     ]);
+    // The same study split into 3 shards (as a Slurm job array runs it), merged.
+    let c = tmp.join("c");
+    for k in 0..3 {
+        run(&[
+            "run",
+            study,
+            "--out",
+            c.to_str().unwrap(),
+            "--shard",
+            &format!("{k}/3"),
+            "--chunk",
+            "10",
+        ]);
+    }
+    run(&[
+        "merge",
+        "--out",
+        c.to_str().unwrap(),
+        c.join("shards").to_str().unwrap(),
+    ]);
     for f in [
         "samples.parquet",
         "trajectories.parquet",
@@ -81,11 +101,14 @@ fn time_resolved_tables_agree_with_the_final_ones_and_are_deterministic() {
         "local_t.parquet",
         "probabilities.parquet",
     ] {
-        let (x, y) = (
-            std::fs::read(a.join(f)).unwrap(),
-            std::fs::read(b.join(f)).unwrap(),
-        );
-        assert!(x == y, "{f} differs between thread counts and chunk sizes");
+        let x = std::fs::read(a.join(f)).unwrap();
+        for (other, what) in [
+            (&b, "thread counts and chunk sizes"),
+            (&c, "a 3-shard split"),
+        ] {
+            let y = std::fs::read(other.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+            assert!(x == y, "{f} differs between {what}");
+        }
     }
 
     // S1(t_end), ST(t_end) of the running outputs are the final outputs' indices.
