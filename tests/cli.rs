@@ -1517,6 +1517,21 @@ fn bundled_studies_say_when_outputs_are_physically_impossible() {
             "{name}: lines wider than 100 columns:\n{}",
             wide.join("\n")
         );
+        if name == "reference" {
+            // docs/report-reference.png (shown in the README) is this study's report: its
+            // hash, recorded beside it, must be the study's as it is today.
+            let recorded = fs::read_to_string(root().join("docs/report-reference.txt")).unwrap();
+            let hash = grouser::output::read_metadata(&tmp.join("reference/samples.parquet"))
+                .unwrap()
+                .into_iter()
+                .find(|(k, _)| k == "grouser.study_hash")
+                .map(|(_, v)| v)
+                .unwrap();
+            assert!(
+                recorded.contains(&format!("study_hash = {hash}")),
+                "docs/report-reference.png shows another version of the reference study: regenerate it as docs/report-reference.txt says"
+            );
+        }
         if err.contains("physically impossible") {
             assert!(
                 text.to_lowercase().contains("physically impossible"),
