@@ -197,31 +197,35 @@ fn steady_state_slip_matches_the_dp_curve() {
 }
 
 /// At rest (no command, flat ground) each wheel's sinkage is the single-wheel sinkage
-/// under m·g/4, and stays so.
+/// under m·g/4, and stays so: on Earth, the Moon (1.62 m/s²) and a small body (0.01 m/s²),
+/// where the soil spring's heave frequency is lower but the equilibrium the same.
 #[test]
 fn static_sinkage_equals_the_single_wheel_sinkage() {
     let m = khm(variant(WONG, DriveKind::Speed), 2.0, RK4);
-    let x = params(
-        m.registry(),
-        &[KHM, PAPER_SOIL, TRAVERSE],
-        &[("omega", 0.0)],
-    );
-    let (y, rec) = run(&m, &x, &[0.0, 2.0]);
     let (wheel, xw) = single_wheel();
-    let mass = x[m.registry().index("m").unwrap()];
-    let mut xs = xw.clone();
-    xs[wheel.registry().index("W").unwrap()] = mass * 9.81 / 4.0;
-    let mut ys = vec![0.0; wong_reece::out::COUNT];
-    wheel.evaluate(&xs, &mut ys).unwrap();
-    let z = ys[wong_reece::out::Z];
-    for row in 0..2 {
-        for w in ["fl", "fr", "rl", "rr"] {
-            let s = col(&m, &rec, row, &format!("sinkage_{w}"));
-            assert!((s - z).abs() < 1e-9 * z, "row {row} {w}: {s} vs {z}");
+    for g in [9.81, 1.62, 0.01] {
+        let x = params(
+            m.registry(),
+            &[KHM, PAPER_SOIL, TRAVERSE],
+            &[("omega", 0.0), ("g", g)],
+        );
+        let (y, rec) = run(&m, &x, &[0.0, 2.0]);
+        let mass = x[m.registry().index("m").unwrap()];
+        let mut xs = xw.clone();
+        xs[wheel.registry().index("W").unwrap()] = mass * g / 4.0;
+        xs[wheel.registry().index("g").unwrap()] = g; // the soil's weight term ρ·g too
+        let mut ys = vec![0.0; wong_reece::out::COUNT];
+        wheel.evaluate(&xs, &mut ys).unwrap();
+        let z = ys[wong_reece::out::Z];
+        for row in 0..2 {
+            for w in ["fl", "fr", "rl", "rr"] {
+                let s = col(&m, &rec, row, &format!("sinkage_{w}"));
+                assert!((s - z).abs() < 1e-9 * z, "g {g}, row {row} {w}: {s} vs {z}");
+            }
         }
+        assert_eq!(y[out::X], 0.0);
+        assert_eq!(y[out::ENERGY], 0.0);
     }
-    assert_eq!(y[out::X], 0.0);
-    assert_eq!(y[out::ENERGY], 0.0);
 }
 
 /// Work of the drive = ΔKE + ΔPE + energy dissipated in the soil (integrated separately
@@ -490,30 +494,43 @@ fn ad_derivatives_agree_with_richardson_differences() {
 }
 
 /// A grade above the traction limit ends stuck, one below does not; the limit agrees with
-/// the single-wheel DP curve (four wheels sharing the load, stuck at slip 0.9) within 1°.
+/// the single-wheel DP curve (four wheels sharing the load, stuck at slip 0.9) within 1°,
+/// on Earth and on the Moon (g enters the loads and the soil's weight term alike).
 #[test]
 fn traction_limit_agrees_with_the_dp_curve() {
-    let (wheel, xw) = single_wheel();
+    for g in [9.81, 1.62] {
+        traction_limit_at(g);
+    }
+}
+
+fn traction_limit_at(g: f64) {
+    let (wheel, mut xw) = single_wheel();
+    xw[wheel.registry().index("g").unwrap()] = g;
     let m0 = khm(variant(WONG, DriveKind::Speed), 12.0, RK4);
-    let x0 = params(m0.registry(), &[KHM, PAPER_SOIL, TRAVERSE], &[]);
+    let x0 = params(m0.registry(), &[KHM, PAPER_SOIL, TRAVERSE], &[("g", g)]);
     let mass = x0[m0.registry().index("m").unwrap()];
     let s_stuck = m0.options.events.stuck_slip;
     let mut excess = |a: f64| -> Result<f64, ()> {
-        let w = mass * 9.81 * a.cos() / 4.0;
-        Ok(4.0 * dp(&wheel, &xw, w, s_stuck) - mass * 9.81 * a.sin())
+        let w = mass * g * a.cos() / 4.0;
+        Ok(4.0 * dp(&wheel, &xw, w, s_stuck) - mass * g * a.sin())
     };
     let (lo, hi) = (0.0, 1.2);
     let (flo, fhi) = (excess(lo).unwrap(), excess(hi).unwrap());
     let limit = brent(&mut excess, lo, hi, flo, fhi, 1e-12, 1e-12, 200).unwrap();
+    eprintln!("g = {g}: traction limit {:.2}°", limit.to_degrees());
     for (delta, stuck) in [(-1.0f64, false), (1.0, true)] {
         let a = limit + delta.to_radians();
-        let x = params(m0.registry(), &[KHM, PAPER_SOIL, TRAVERSE], &[("grade", a)]);
+        let x = params(
+            m0.registry(),
+            &[KHM, PAPER_SOIL, TRAVERSE],
+            &[("grade", a), ("g", g)],
+        );
         let mut y = vec![0.0; out::COUNT];
         m0.evaluate(&x, &mut y).unwrap();
         assert_eq!(
             y[out::STUCK] == 1.0,
             stuck,
-            "grade {:.2}° (limit {:.2}°): stuck = {}, slip_mean {}",
+            "g {g}, grade {:.2}° (limit {:.2}°): stuck = {}, slip_mean {}",
             a.to_degrees(),
             limit.to_degrees(),
             y[out::STUCK],
