@@ -1547,7 +1547,8 @@ fn bundled_studies_say_when_outputs_are_physically_impossible() {
 /// `--threads 1` bounds every pool in the process (issue 12): while a run of a Saltelli
 /// study with local and Sobol' analyses goes on, its threads (`/proc/PID/task/*/comm`,
 /// sampled every few ms) never exceed main + 1 run worker (`grouser-0`) + 1 polars pool
-/// thread (`polars-N`) + polars' unmapping thread + the signal thread = 5. rayon's global
+/// thread (`polars-N`) + polars' unmapping thread + the signal thread = 5, besides the
+/// plain-progress heartbeat (`progress`, asleep but once an interval). rayon's global
 /// pool (unnamed threads, which show the binary's name like main) must never start: the
 /// analyses run in the run's pool. Before the fix there were 8 on 2 cores (2 polars, 2
 /// global-pool threads); on a 1-core machine only the global-pool part can fail.
@@ -1671,11 +1672,14 @@ sobol = {{ bootstrap = 200, confidence = 0.95 }}
             .filter(|(tid, _)| *tid != pid && settled(tid) && kept[tid].0 == "grouser")
             .count();
         saw_worker |= numbered(&names, "grouser-") == 1;
+        // The plain-progress heartbeat (stderr is not a terminal here) computes nothing.
+        let beat = threads.iter().filter(|(_, n)| n == "progress").count();
         assert!(
             numbered(&names, "grouser-") <= 1
                 && numbered(&names, "polars-") <= 1
                 && unnamed == 0
-                && threads.len() <= 5,
+                && beat <= 1
+                && threads.len() - beat <= 5,
             "--threads 1 but these threads run at once: {threads:?}"
         );
         if names.len() > worst.len() {

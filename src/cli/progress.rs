@@ -1,13 +1,15 @@
 //! Progress on stderr: an indicatif bar (evaluation) and spinner (analysis phases) on a
 //! terminal; when stderr is not a terminal (Slurm logs, CI), one plain line every
-//! `GROUSER_PROGRESS_SECS` seconds (default 30) with rows done, rate and ETA, and one line
-//! per analysis phase. Results go to stdout, never here.
+//! `GROUSER_PROGRESS_SECS` seconds (default 30) with rows done, rate and ETA, one line per
+//! analysis phase, and, while a phase lasts longer than that, a line every interval saying
+//! it still runs (a thread named `progress`). Results go to stdout, never here.
 
 use grouser::runner::Observer;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal as _;
-use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{self, RecvTimeoutError};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// The plain-line interval: `GROUSER_PROGRESS_SECS` (seconds, > 0), default 30.
@@ -57,8 +59,14 @@ pub(super) fn rate(per_s: f64) -> String {
     format!("{v:.digits$}{suffix}/s")
 }
 
+/// The current analysis phase and when it began (None while rows are evaluated).
+type Phase = Arc<Mutex<Option<(String, Instant)>>>;
+
 struct Plain {
     every: Duration,
+    phase: Phase,
+    /// Dropped with the progress: the heartbeat thread then ends.
+    _stop: mpsc::Sender<()>,
     start: Mutex<Instant>,
     last: Mutex<Instant>,
     done: AtomicU64,
@@ -94,13 +102,24 @@ impl Progress {
         let now = Instant::now();
         Progress {
             bar,
-            plain: (!tty).then(|| Plain {
-                every: interval(),
-                start: Mutex::new(now),
-                last: Mutex::new(now),
-                done: AtomicU64::new(0),
-                resumed: AtomicU64::new(0),
-                total: AtomicU64::new(0),
+            plain: (!tty).then(|| {
+                let every = interval();
+                let phase: Phase = Arc::new(Mutex::new(None));
+                let (stop, stopped) = mpsc::channel::<()>();
+                // Without the thread (it cannot be created) the phase lines still come.
+                let _ = heartbeat(every, now, Arc::clone(&phase), stopped, |l| {
+                    eprintln!("{l}")
+                });
+                Plain {
+                    every,
+                    phase,
+                    _stop: stop,
+                    start: Mutex::new(now),
+                    last: Mutex::new(now),
+                    done: AtomicU64::new(0),
+                    resumed: AtomicU64::new(0),
+                    total: AtomicU64::new(0),
+                }
             }),
             started: now,
         }
@@ -109,8 +128,10 @@ impl Progress {
     /// Announce an analysis phase: a spinner message on a terminal, a line otherwise.
     pub(super) fn phase(&self, what: &str) {
         let t = self.started.elapsed().as_secs_f64();
-        if self.plain.is_some() {
+        if let Some(p) = &self.plain {
             eprintln!("progress: [{}] {what}", duration(t));
+            *p.phase.lock().unwrap_or_else(|e| e.into_inner()) =
+                Some((what.to_string(), Instant::now()));
         } else {
             if self.bar.is_finished() || self.bar.length() == Some(0) {
                 self.bar.reset();
@@ -124,10 +145,44 @@ impl Progress {
         }
     }
 
-    /// Clear the spinner (before results are printed).
+    /// Clear the spinner (before results are printed); the phase is over.
     pub(super) fn done(&self) {
         self.bar.finish_and_clear();
+        if let Some(p) = &self.plain {
+            *p.phase.lock().unwrap_or_else(|e| e.into_inner()) = None;
+        }
     }
+}
+
+/// Plain mode: every `every`, while an analysis phase has run for at least that long, one
+/// line saying it still runs (a long Sobol' or PCE phase is otherwise silent in a Slurm
+/// log). The thread ends when the progress is dropped (its sender with it).
+fn heartbeat(
+    every: Duration,
+    started: Instant,
+    phase: Phase,
+    stopped: mpsc::Receiver<()>,
+    mut say: impl FnMut(String) + Send + 'static,
+) -> std::io::Result<std::thread::JoinHandle<()>> {
+    // At most 10 lines a second, whatever the interval asked for.
+    let every = every.max(Duration::from_millis(100));
+    let beat = move || {
+        while let Err(RecvTimeoutError::Timeout) = stopped.recv_timeout(every) {
+            let current = phase.lock().unwrap_or_else(|e| e.into_inner()).clone();
+            if let Some((what, since)) = current
+                && since.elapsed() >= every
+            {
+                say(format!(
+                    "progress: [{}] still running: {what} ({} in this phase)",
+                    duration(started.elapsed().as_secs_f64()),
+                    duration(since.elapsed().as_secs_f64())
+                ));
+            }
+        }
+    };
+    std::thread::Builder::new()
+        .name("progress".into())
+        .spawn(beat)
 }
 
 impl Observer for Progress {
@@ -136,6 +191,7 @@ impl Observer for Progress {
         self.bar.set_position(done);
         self.bar.reset_eta();
         if let Some(p) = &self.plain {
+            *p.phase.lock().unwrap_or_else(|e| e.into_inner()) = None; // rows report themselves
             p.total.store(total, Ordering::Relaxed);
             p.done.store(done, Ordering::Relaxed);
             p.resumed.store(done, Ordering::Relaxed);
@@ -199,5 +255,40 @@ mod tests {
         assert_eq!(rate(4.3e6), "4.30M/s");
         assert_eq!(rate(12.0), "12.0/s");
         assert_eq!(rate(0.0), "-");
+    }
+
+    /// A phase that outlasts the interval gets "still running" lines, one per interval; no
+    /// phase, no line; the thread ends when the progress (the sender) is dropped.
+    #[test]
+    fn a_long_phase_says_it_still_runs() {
+        let phase: Phase = Arc::new(Mutex::new(None));
+        let (stop, stopped) = mpsc::channel::<()>();
+        let (tx, lines) = mpsc::channel::<String>();
+        let t0 = Instant::now();
+        let h = heartbeat(
+            Duration::from_millis(1), // raised to the 100 ms floor
+            t0,
+            Arc::clone(&phase),
+            stopped,
+            move |l| {
+                let _ = tx.send(l);
+            },
+        )
+        .unwrap();
+        *phase.lock().unwrap() = Some(("global analyses".into(), t0));
+        let first = lines.recv_timeout(Duration::from_secs(5)).unwrap();
+        assert!(
+            first.starts_with("progress: [")
+                && first.contains("] still running: global analyses (")
+                && first.ends_with(" in this phase)"),
+            "{first}"
+        );
+        let second = lines.recv_timeout(Duration::from_secs(5)).unwrap();
+        assert!(second.contains("still running: global analyses"));
+        *phase.lock().unwrap() = None;
+        while lines.recv_timeout(Duration::from_millis(50)).is_ok() {} // one may be in flight
+        assert!(lines.recv_timeout(Duration::from_millis(300)).is_err());
+        drop(stop);
+        h.join().unwrap();
     }
 }
