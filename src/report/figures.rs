@@ -413,14 +413,25 @@ pub fn convergence(conv: &Table, meta: &RunMeta) -> Vec<Figure> {
         .to_string();
     let mut figs = Vec::new();
     for out in distinct(conv, "output", |_| true) {
-        // parameter -> [(N, estimate, low, high)]
+        // parameter -> [(N, estimate, low, high)], for ST and for S1
         let mut series: BTreeMap<String, Vec<(f64, f64, f64, f64)>> = BTreeMap::new();
+        let mut first: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
         let mut converged: BTreeMap<u64, bool> = BTreeMap::new();
         for i in 0..conv.rows {
-            if conv.str_at("output", i) != out || conv.str_at("measure", i) != "ST" {
+            if conv.str_at("output", i) != out {
                 continue;
             }
             let n = conv.num_at("n_base", i).unwrap_or(f64::NAN);
+            if conv.str_at("measure", i) == "S1" {
+                first
+                    .entry(conv.str_at("parameter", i).to_string())
+                    .or_default()
+                    .push((n, conv.num_at("estimate", i).unwrap_or(f64::NAN)));
+                continue;
+            }
+            if conv.str_at("measure", i) != "ST" {
+                continue;
+            }
             series
                 .entry(conv.str_at("parameter", i).to_string())
                 .or_default()
@@ -438,6 +449,9 @@ pub fn convergence(conv: &Table, meta: &RunMeta) -> Vec<Figure> {
             continue;
         }
         for v in series.values_mut() {
+            v.sort_by(|a, b| a.0.total_cmp(&b.0));
+        }
+        for v in first.values_mut() {
             v.sort_by(|a, b| a.0.total_cmp(&b.0));
         }
         // The parameters by final ST, at most eight (one colour each).
@@ -472,10 +486,34 @@ pub fn convergence(conv: &Table, meta: &RunMeta) -> Vec<Figure> {
                 label: Some(meta.param_label(p)),
             });
         }
+        // S1 of the same parameters, dashed in the same colour (its band would hide ST's).
+        for (k, p) in shown.iter().enumerate() {
+            if let Some(s) = first.get(*p) {
+                ys.extend(s.iter().map(|r| r.1));
+                marks.push(Mark::Line {
+                    pts: s.iter().map(|r| (r.0.log2(), r.1)).collect(),
+                    color: k,
+                    dashed: true,
+                    label: None,
+                });
+            }
+        }
         let left = Panel {
-            title: "ST with its confidence band".into(),
+            title: if first.is_empty() {
+                "ST with its confidence band".into()
+            } else {
+                "ST (solid, with its confidence band) and S1 (dashed)".into()
+            },
             x: Axis::pow2("N (base rows)", &ns),
-            y: Axis::numeric(&format!("ST of {out}"), ys, &[0.0]),
+            y: Axis::numeric(
+                &if first.is_empty() {
+                    format!("ST of {out}")
+                } else {
+                    format!("ST and S1 of {out}")
+                },
+                ys,
+                &[0.0],
+            ),
             marks,
             legend: Legend::UpperRight,
         };
@@ -557,8 +595,13 @@ pub fn convergence(conv: &Table, meta: &RunMeta) -> Vec<Figure> {
             "Convergence",
             chart,
             format!(
-                "Total indices of {out} on nested subsets of the Sobol' design (N base rows){}, and the rule: {rule}. {verdict}{more}",
-                with_intervals(conv, "bands")
+                "Total indices of {out} on nested subsets of the Sobol' design (N base rows){}{}, and the rule: {rule}. {verdict}{more}",
+                with_intervals(conv, "bands"),
+                if first.is_empty() {
+                    ""
+                } else {
+                    ", with the first-order indices dashed in the same colours"
+                }
             ),
         ));
     }
