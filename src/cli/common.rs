@@ -92,7 +92,11 @@ pub(super) use grouser::output::lock::hostname;
 
 /// Memory this machine has available now (`MemAvailable`), in bytes.
 fn available_memory() -> Option<u64> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    mem_available(&std::fs::read_to_string("/proc/meminfo").ok()?)
+}
+
+/// `MemAvailable` of a /proc/meminfo text, in bytes.
+fn mem_available(text: &str) -> Option<u64> {
     let kb: u64 = text
         .lines()
         .find_map(|l| l.strip_prefix("MemAvailable:"))?
@@ -107,8 +111,13 @@ fn available_memory() -> Option<u64> {
 /// Before holding `rows` rows of `cols` 8-byte values in memory, check that they fit in
 /// the memory available now; `Err` gives both figures and what to do.
 pub(super) fn check_memory(rows: u64, cols: u64, what: &str) -> Result<(), String> {
+    memory_fits(rows, cols, what, available_memory())
+}
+
+/// The decision of `check_memory` for `have` bytes available (None: unknown, no check).
+fn memory_fits(rows: u64, cols: u64, what: &str, have: Option<u64>) -> Result<(), String> {
     let need = rows.saturating_mul(cols).saturating_mul(8);
-    match available_memory() {
+    match have {
         Some(have) if need > have => Err(format!(
             "{what} needs about {:.1} GiB in memory ({rows} rows x {cols} values), but this machine has {:.1} GiB available: reduce n in [design]",
             need as f64 / (1u64 << 30) as f64,
@@ -133,5 +142,33 @@ pub(super) fn say(text: &str) {
         for l in grouser::output::summary::wrap(line.trim_start(), indent, indent + 2) {
             println!("{l}");
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn memory_needs_beyond_what_is_available_are_refused_with_both_figures() {
+        let meminfo =
+            "MemTotal:       24000000 kB\nMemFree:  100 kB\nMemAvailable:    2097152 kB\n";
+        let have = mem_available(meminfo);
+        assert_eq!(have, Some(2 << 30));
+        // 2^25 rows x 8 values x 8 B = 2 GiB fits exactly; one more row does not.
+        assert!(memory_fits(1 << 25, 8, "the global analyses", have).is_ok());
+        let e = memory_fits((1 << 25) + 1, 8, "the global analyses", have).unwrap_err();
+        assert!(
+            e.starts_with("the global analyses needs about 2.0 GiB in memory (33554433 rows x 8 values), but this machine has 2.0 GiB available: reduce n in [design]"),
+            "{e}"
+        );
+        // Overflowing products saturate (refused), and an unknown amount is not checked.
+        assert!(memory_fits(u64::MAX, u64::MAX, "x", have).is_err());
+        assert!(memory_fits(u64::MAX, 8, "x", None).is_ok());
+        assert_eq!(mem_available("MemTotal: 1 kB\n"), None);
+        assert!(
+            available_memory().is_some(),
+            "/proc/meminfo has MemAvailable on Linux"
+        );
     }
 }
