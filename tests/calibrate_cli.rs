@@ -2,7 +2,10 @@
 //! and sinkage fit regularised towards published values is identified and exits 0, reports
 //! the held-out errors next to the fit, and writes residuals keyed by the measured trials;
 //! the same study fitting drawbar pull alone without priors reports what the data do not
-//! determine and exits 3.
+//! determine and exits 3, and with `refit = "identifiable"` refits until the data determine
+//! every refitted parameter.
+
+mod common;
 
 use polars::prelude::*;
 use std::path::{Path, PathBuf};
@@ -242,15 +245,7 @@ fn calibrate_command_fits_the_grousered_wheel() {
         "{text}"
     );
     let cal = grouser::output::read(&tmp.0.join("dp-refit/calibration.parquet")).unwrap();
-    let col = |name: &str| -> Vec<String> {
-        cal.column(name)
-            .unwrap()
-            .str()
-            .unwrap()
-            .iter()
-            .map(|v| v.unwrap().to_string())
-            .collect()
-    };
+    let col = |name: &str| common::strings(&cal, name);
     assert_eq!(cal.height(), 7, "every parameter of the full fit is listed");
     let mut got: Vec<String> = col("parameter")
         .into_iter()

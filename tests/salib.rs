@@ -93,15 +93,7 @@ fn salib_designs_from_the_fixture_give_salibs_indices() {
             common::stderr(&o)
         );
         let df = grouser::output::read(&out.join("sobol.parquet")).unwrap();
-        let col = |c: &str| -> Vec<String> {
-            df.column(c)
-                .unwrap()
-                .str()
-                .unwrap()
-                .iter()
-                .map(|v| v.unwrap_or("").to_string())
-                .collect()
-        };
+        let col = |c: &str| common::strings(&df, c);
         let (param, measure, method) = (col("parameter"), col("measure"), col("method"));
         let est: Vec<f64> = df
             .column("estimate")

@@ -119,3 +119,14 @@ pub fn temp_files(dir: &Path) -> Vec<String> {
         .filter(|n| n.ends_with(".tmp"))
         .collect()
 }
+
+/// A string column of a table as owned strings (nulls as "").
+pub fn strings(df: &polars::prelude::DataFrame, name: &str) -> Vec<String> {
+    df.column(name)
+        .unwrap_or_else(|e| panic!("column {name}: {e}"))
+        .str()
+        .unwrap_or_else(|e| panic!("column {name}: {e}"))
+        .iter()
+        .map(|v| v.unwrap_or("").to_string())
+        .collect()
+}
