@@ -4,9 +4,9 @@
 //! `convergence.parquet`, `rankings.parquet` and `agreement.parquet`; reading a samples file
 //! back into the runner's plain columns (the terminal tables are in `summary`).
 
-use super::{column, pl, read, write_atomic};
+use super::{column, pl, read, write_columns};
 use crate::model::Model;
-use crate::runner::analyze::{Evaluated, GlobalResults, Tidy, Verdict, VerdictStatus};
+use crate::runner::analyze::{Evaluated, GlobalResults, Tidy, VerdictStatus};
 use crate::study::Study;
 use polars::prelude::*;
 use std::io;
@@ -42,8 +42,8 @@ pub fn read_evaluated(path: &Path, study: &Study, model: &dyn Model) -> io::Resu
     })
 }
 
-fn tidy_frame(rows: &[Tidy]) -> io::Result<DataFrame> {
-    let cols = vec![
+fn tidy_columns(rows: &[Tidy]) -> Vec<Column> {
+    vec![
         column("output", rows, |r| r.output.clone()),
         column("parameter", rows, |r| r.parameter.clone()),
         column("measure", rows, |r| r.index.clone()),
@@ -53,8 +53,7 @@ fn tidy_frame(rows: &[Tidy]) -> io::Result<DataFrame> {
         column("n_used", rows, |r| r.n_used),
         column("method", rows, |r| r.method.clone()),
         column("ci_method", rows, |r| r.ci_method.clone()),
-    ];
-    DataFrame::new(rows.len(), cols).map_err(pl)
+    ]
 }
 
 /// Every file `write_global` may write.
@@ -89,7 +88,6 @@ pub fn write_global(
         if rows.is_empty() {
             continue;
         }
-        let mut df = tidy_frame(rows)?;
         let f = format!("{name}.parquet");
         let mut md = md.to_vec();
         if name == "sobol" {
@@ -98,25 +96,21 @@ pub fn write_global(
                 res.sobol_intervals.clone(),
             ));
         }
-        write_atomic(&dir.join(&f), &mut df, Some(md))?;
+        write_columns(&dir.join(&f), rows.len(), tidy_columns(rows), md)?;
         written.push(f);
     }
     if !res.convergence.is_empty() {
         let c = &res.convergence;
-        let mut df = DataFrame::new(
-            c.len(),
-            vec![
-                column("output", c, |r| r.output.clone()),
-                column("parameter", c, |r| r.parameter.clone()),
-                column("measure", c, |r| r.index.clone()),
-                column("n_base", c, |r| r.n_base),
-                column("estimate", c, |r| r.estimate),
-                column("ci_low", c, |r| r.ci_low),
-                column("ci_high", c, |r| r.ci_high),
-                column("converged", c, |r| r.converged),
-            ],
-        )
-        .map_err(pl)?;
+        let cols = vec![
+            column("output", c, |r| r.output.clone()),
+            column("parameter", c, |r| r.parameter.clone()),
+            column("measure", c, |r| r.index.clone()),
+            column("n_base", c, |r| r.n_base),
+            column("estimate", c, |r| r.estimate),
+            column("ci_low", c, |r| r.ci_low),
+            column("ci_high", c, |r| r.ci_high),
+            column("converged", c, |r| r.converged),
+        ];
         let mut md = md.to_vec();
         md.push((
             "grouser.convergence_rule".into(),
@@ -126,47 +120,41 @@ pub fn write_global(
             "grouser.sobol_intervals".into(),
             res.sobol_intervals.clone(),
         ));
-        write_atomic(&dir.join("convergence.parquet"), &mut df, Some(md))?;
+        write_columns(&dir.join("convergence.parquet"), c.len(), cols, md)?;
         written.push("convergence.parquet".into());
     }
     if !res.verdicts.is_empty() {
         let v = &res.verdicts;
-        let text = |f: &dyn Fn(&Verdict) -> String| v.iter().map(f).collect::<Vec<_>>();
-        let mut df = DataFrame::new(
+        write_columns(
+            &dir.join("verdicts.parquet"),
             v.len(),
             vec![
-                Column::new("output".into(), text(&|x| x.output.clone())),
-                Column::new("measure".into(), text(&|x| x.measure.clone())),
-                Column::new(
-                    "verdict".into(),
-                    text(&|x| {
-                        match x.status {
-                            VerdictStatus::Converged => "converged",
-                            VerdictStatus::NotConverged => "not_converged",
-                            VerdictStatus::NotAssessed => "not_assessed",
-                        }
-                        .to_string()
-                    }),
-                ),
+                column("output", v, |x| x.output.clone()),
+                column("measure", v, |x| x.measure.clone()),
+                column("verdict", v, |x| {
+                    match x.status {
+                        VerdictStatus::Converged => "converged",
+                        VerdictStatus::NotConverged => "not_converged",
+                        VerdictStatus::NotAssessed => "not_assessed",
+                    }
+                    .to_string()
+                }),
                 column("n", v, |x| x.n),
-                Column::new("unit".into(), text(&|x| x.unit.to_string())),
+                column("unit", v, |x| x.unit.to_string()),
                 column("ratio", v, |x| x.ratio.is_finite().then_some(x.ratio)),
-                Column::new(
-                    "limiting_parameter".into(),
-                    text(&|x| x.limiting_parameter.clone()),
-                ),
+                column("limiting_parameter", v, |x| x.limiting_parameter.clone()),
                 column("suggested_n", v, |x| x.suggested_n),
-                Column::new("rule".into(), text(&|x| x.rule.clone())),
-                Column::new("note".into(), text(&|x| x.note.clone())),
+                column("rule", v, |x| x.rule.clone()),
+                column("note", v, |x| x.note.clone()),
             ],
-        )
-        .map_err(pl)?;
-        write_atomic(&dir.join("verdicts.parquet"), &mut df, Some(md.to_vec()))?;
+            md.to_vec(),
+        )?;
         written.push("verdicts.parquet".into());
     }
     if !res.rankings.is_empty() {
         let r = &res.rankings;
-        let mut df = DataFrame::new(
+        write_columns(
+            &dir.join("rankings.parquet"),
             r.len(),
             vec![
                 column("output", r, |x| x.output.clone()),
@@ -175,14 +163,14 @@ pub fn write_global(
                 column("value", r, |x| x.value),
                 column("rank", r, |x| x.rank),
             ],
-        )
-        .map_err(pl)?;
-        write_atomic(&dir.join("rankings.parquet"), &mut df, Some(md.to_vec()))?;
+            md.to_vec(),
+        )?;
         written.push("rankings.parquet".into());
     }
     if !res.agreement.is_empty() {
         let a = &res.agreement;
-        let mut df = DataFrame::new(
+        write_columns(
+            &dir.join("agreement.parquet"),
             a.len(),
             vec![
                 column("output", a, |x| x.output.clone()),
@@ -192,9 +180,8 @@ pub fn write_global(
                 column("kendall", a, |x| x.kendall),
                 column("top3_overlap", a, |x| x.top3_overlap),
             ],
-        )
-        .map_err(pl)?;
-        write_atomic(&dir.join("agreement.parquet"), &mut df, Some(md.to_vec()))?;
+            md.to_vec(),
+        )?;
         written.push("agreement.parquet".into());
     }
     Ok(written)

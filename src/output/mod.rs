@@ -44,6 +44,18 @@ where
     Column::new(name.into(), rows.iter().map(f).collect::<Vec<T>>())
 }
 
+/// Write `cols` (each `height` rows) to `path` atomically with `metadata`: every tidy table
+/// of the analyses goes through here.
+pub(crate) fn write_columns(
+    path: &Path,
+    height: usize,
+    cols: Vec<Column>,
+    metadata: Vec<(String, String)>,
+) -> io::Result<()> {
+    let mut df = DataFrame::new(height, cols).map_err(pl)?;
+    write_atomic(path, &mut df, Some(metadata))
+}
+
 fn pl(e: PolarsError) -> io::Error {
     io::Error::other(e.to_string())
 }
@@ -983,6 +995,5 @@ pub fn write_table(
         .collect();
     cols.extend(ints.into_iter().map(|(k, v)| Column::new(k.into(), v)));
     cols.extend(floats.into_iter().map(|(k, v)| Column::new(k.into(), v)));
-    let mut df = DataFrame::new(n, cols).map_err(pl)?;
-    write_atomic(path, &mut df, Some(md))
+    write_columns(path, n, cols, md)
 }

@@ -1,7 +1,6 @@
 //! Local-analysis results as `local.parquet` (one row per parameter and output) and as
 //! ranked terminal tables in the style of the paper's Tables III–IV.
 
-use super::{pl, write_atomic};
 use crate::analysis::local::LocalResult;
 use crate::model::{Model, Smoothness};
 use polars::prelude::*;
@@ -87,8 +86,7 @@ pub fn write_local(
                 .collect::<Vec<Option<String>>>(),
         ),
     ];
-    let mut df = DataFrame::new(rows.len(), cols).map_err(pl)?;
-    write_atomic(path, &mut df, Some(metadata))
+    super::write_columns(path, rows.len(), cols, metadata)
 }
 
 /// A ranked table for one output, largest |derivative| first, with Eq. 17 (where the study

@@ -4,7 +4,7 @@
 //! probabilities with Wilson intervals, at the end and along the traverse); reading the
 //! records they are computed from.
 
-use super::{column, pl, read, write_atomic};
+use super::{column, pl, read, write_columns};
 use crate::model::Model;
 use crate::runner::timeline::{Probability, Records, TimeDerivative, TimeIndex};
 use crate::study::Study;
@@ -99,7 +99,8 @@ pub fn write_time_indices(
     rows: &[TimeIndex],
     md: &[(String, String)],
 ) -> io::Result<()> {
-    let mut df = DataFrame::new(
+    write_columns(
+        path,
         rows.len(),
         vec![
             column("output", rows, |r| r.output.clone()),
@@ -113,9 +114,8 @@ pub fn write_time_indices(
             }),
             column("n_used", rows, |r| r.n_used),
         ],
+        md.to_vec(),
     )
-    .map_err(pl)?;
-    write_atomic(path, &mut df, Some(md.to_vec()))
 }
 
 /// Write `local_t.parquet`.
@@ -124,7 +124,8 @@ pub fn write_time_derivatives(
     rows: &[TimeDerivative],
     md: &[(String, String)],
 ) -> io::Result<()> {
-    let mut df = DataFrame::new(
+    write_columns(
+        path,
         rows.len(),
         vec![
             column("output", rows, |r| r.output.clone()),
@@ -134,9 +135,8 @@ pub fn write_time_derivatives(
             column("elasticity", rows, |r| r.elasticity),
             column("uncertainty_contribution", rows, |r| r.contribution),
         ],
+        md.to_vec(),
     )
-    .map_err(pl)?;
-    write_atomic(path, &mut df, Some(md.to_vec()))
 }
 
 /// Write `probabilities.parquet`.
@@ -145,7 +145,8 @@ pub fn write_probabilities(
     rows: &[Probability],
     md: &[(String, String)],
 ) -> io::Result<()> {
-    let mut df = DataFrame::new(
+    write_columns(
+        path,
         rows.len(),
         vec![
             column("output", rows, |r| r.output.clone()),
@@ -156,7 +157,6 @@ pub fn write_probabilities(
             column("n", rows, |r| r.n),
             column("events", rows, |r| r.events),
         ],
+        md.to_vec(),
     )
-    .map_err(pl)?;
-    write_atomic(path, &mut df, Some(md.to_vec()))
 }
