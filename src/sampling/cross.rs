@@ -188,17 +188,7 @@ impl Design for MonteCarloSaltelli {
         let mut ab = [0.0; MAX_SOBOL_DIMS];
         let ab = &mut ab[..2 * self.d];
         self.base.point(index / step, ab);
-        let block = self.layout.block(index % step);
-        for (c, x) in out.iter_mut().enumerate() {
-            let from_b = match block {
-                Block::A => false,
-                Block::B => true,
-                Block::AB(i) => c == i as usize,
-                Block::BA(i) => c != i as usize,
-                _ => unreachable!("saltelli rows are A, B, AB or BA"),
-            };
-            *x = ab[if from_b { self.d + c } else { c }];
-        }
+        self.layout.block(index % step).mix_saltelli(ab, out);
     }
     fn block(&self, index: u64) -> Block {
         assert!(index < self.len(), "saltelli_mc: row {index} out of range");

@@ -103,6 +103,22 @@ pub enum Block {
 }
 
 impl Block {
+    /// Fill a Saltelli row of this block from its base point `ab` = (A's d columns, then
+    /// B's): A, B, AB_i (A with column i from B) or BA_i (B with column i from A).
+    pub(crate) fn mix_saltelli(self, ab: &[f64], out: &mut [f64]) {
+        let d = out.len();
+        for (c, x) in out.iter_mut().enumerate() {
+            let from_b = match self {
+                Block::A => false,
+                Block::B => true,
+                Block::AB(i) => c == i as usize,
+                Block::BA(i) => c != i as usize,
+                _ => unreachable!("saltelli rows are A, B, AB or BA"),
+            };
+            *x = ab[if from_b { d + c } else { c }];
+        }
+    }
+
     /// Stable label stored in result files: "sample", "A", "B", "AB_3", "BA_3",
     /// "grid", "morris" (the `AB`/`BA` number is the 0-based column index).
     ///
@@ -539,7 +555,6 @@ impl Design for SaltelliDesign {
         check_row(self, index, out);
         let base = self.base_row(index);
         let d = self.d;
-        // from_b(c): whether column c comes from B (coordinate d + c) or A (coordinate c).
         let block = self.block(index);
         BASE_CACHE.with_borrow_mut(|(id, row, ab)| {
             if *id != self.id || *row != base || ab.len() != 2 * d {
@@ -547,16 +562,7 @@ impl Design for SaltelliDesign {
                 self.scrambler.point(base as u32, ab);
                 (*id, *row) = (self.id, base);
             }
-            for (c, x) in out.iter_mut().enumerate() {
-                let from_b = match block {
-                    Block::A => false,
-                    Block::B => true,
-                    Block::AB(i) => c == i as usize,
-                    Block::BA(i) => c != i as usize,
-                    _ => unreachable!("saltelli rows are A, B, AB or BA"),
-                };
-                *x = ab[if from_b { d + c } else { c }];
-            }
+            block.mix_saltelli(ab, out);
         });
     }
     fn block(&self, index: u64) -> Block {
