@@ -1709,17 +1709,18 @@ fn completions_and_man_page_print_and_a_closed_pipe_is_not_a_panic() {
     assert_eq!(o.status.code(), Some(0));
     assert!(stdout(&o).contains(".TH grouser 1"), "{}", stdout(&o));
     for args in [&["completions", "bash"][..], &["man"][..]] {
-        let mut child = Command::new(BIN)
+        // A pipe whose reader is closed before grouser starts: every write fails (EPIPE).
+        let (reader, writer) = std::io::pipe().unwrap();
+        drop(reader);
+        let o = Command::new(BIN)
             .args(args)
-            .stdout(Stdio::piped())
+            .stdout(writer)
             .stderr(Stdio::piped())
-            .spawn()
+            .output()
             .unwrap();
-        drop(child.stdout.take()); // the reader is gone before grouser writes
-        let o = child.wait_with_output().unwrap();
         use std::os::unix::process::ExitStatusExt;
         assert!(
-            o.status.success() || o.status.signal() == Some(13),
+            o.status.signal() == Some(13),
             "{args:?} into a closed pipe: {:?}\n{}",
             o.status,
             stderr(&o)
