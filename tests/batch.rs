@@ -147,11 +147,8 @@ fn batched_chunks_equal_row_by_row_chunks() {
                 assert_eq!(i, ok[r / times.len()]);
                 assert_eq!(tt, times[r % times.len()]);
                 if r % 97 == 0 {
-                    let x: Vec<f64> = t
-                        .params
-                        .iter()
-                        .map(|col| col[(i - range.start) as usize])
-                        .collect();
+                    let mut x = vec![0.0; traj.registry.len()];
+                    t.row_into((i - range.start) as usize, &traj.base.values, &mut x);
                     batched.evaluate_at(&x, tt, &mut y).unwrap().unwrap();
                     for (col, &j) in tr.values.iter().zip(&tcols) {
                         assert_eq!(col[r].to_bits(), y[j].to_bits(), "{what}: record {r}");

@@ -358,7 +358,16 @@ fn exercise(path: &Path, bytes: &[u8]) -> bool {
     };
     let plan = Plan::new(design.len(), 8, None);
     let store = Memory(Mutex::new(Vec::new()));
-    runner::run(&s, model.as_ref(), design.as_ref(), &plan, &store, &Silent).unwrap();
+    runner::run(
+        &s,
+        model.as_ref(),
+        design.as_ref(),
+        &plan,
+        &store,
+        &runner::Discard,
+        &Silent,
+    )
+    .unwrap();
     let mut chunks = store.0.into_inner().unwrap();
     chunks.sort_by_key(|c| c.index);
     for c in &chunks {
@@ -380,7 +389,7 @@ fn exercise(path: &Path, bytes: &[u8]) -> bool {
             .map(|i| {
                 chunks
                     .iter()
-                    .flat_map(|c| c.params[i.param].clone())
+                    .flat_map(|c| c.param(i.param).expect("a varied input is held").to_vec())
                     .collect()
             })
             .collect(),

@@ -48,9 +48,10 @@ fn venv_python() -> PathBuf {
     py
 }
 
+/// Run a study, keeping its chunks (the checker must reject one).
 fn run_study(study: &Path, out: &Path, want: i32) {
     let o = Command::new(BIN)
-        .args(["run", s(study), "--out", s(out)])
+        .args(["run", s(study), "--out", s(out), "--keep-chunks"])
         .current_dir(out.parent().unwrap())
         .stdin(Stdio::null())
         .output()

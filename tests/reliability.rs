@@ -120,6 +120,16 @@ fn a_second_run_on_a_locked_folder_exits_1_at_once_naming_the_holder() {
 // ---------------------------------------------------------------------------------------
 // 2. Chunk integrity
 
+/// Make a finished run look like one killed after its last chunk was committed (its
+/// manifest back to `state = running`; run it with --keep-chunks), so that the next run
+/// resumes and verifies its chunks.
+fn unfinish(out: &Path) {
+    let m = out.join("manifest.txt");
+    let t = fs::read_to_string(&m).unwrap();
+    assert!(t.contains("state = finished"), "{t}");
+    fs::write(&m, t.replace("state = finished", "state = running")).unwrap();
+}
+
 fn garble(p: &Path, at: u64) {
     use std::io::{Seek, SeekFrom, Write};
     let mut f = fs::OpenOptions::new().write(true).open(p).unwrap();
@@ -133,10 +143,14 @@ fn damaged_copied_and_unrecorded_chunks_are_named_moved_aside_and_recomputed() {
     let study = root().join("tests/studies/small.toml");
     let out = tmp.join("out");
     expect_code(
-        &grouser(tmp.path(), &["run", s(&study), "--out", s(&out)]),
+        &grouser(
+            tmp.path(),
+            &["run", s(&study), "--out", s(&out), "--keep-chunks"],
+        ),
         0,
         "first run",
     );
+    unfinish(&out);
     let reference = bytes(&out.join("samples.parquet"));
     let ch = out.join("chunks");
     let chunk = |c: u64| ch.join(format!("chunk-{c:08}.parquet"));
@@ -181,15 +195,82 @@ fn damaged_copied_and_unrecorded_chunks_are_named_moved_aside_and_recomputed() {
 }
 
 #[test]
+fn a_finished_run_removes_its_chunks_and_a_rerun_says_it_is_done() {
+    let tmp = TempDir::new("finished");
+    let study = root().join("tests/studies/small.toml");
+    let out = tmp.join("out");
+    expect_code(
+        &grouser(tmp.path(), &["run", s(&study), "--out", s(&out)]),
+        0,
+        "run",
+    );
+    assert!(!out.join("chunks").exists(), "{:?}", names(&out));
+    let m = fs::read_to_string(out.join("manifest.txt")).unwrap();
+    assert!(m.contains("state = finished"), "{m}");
+    let files: Vec<(String, Vec<u8>)> = names(&out)
+        .into_iter()
+        .filter(|n| n.ends_with(".parquet"))
+        .map(|n| {
+            let b = bytes(&out.join(&n));
+            (n, b)
+        })
+        .collect();
+    let listed: Vec<&str> = files.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(listed, ["local.parquet", "samples.parquet"]);
+    let o = grouser(tmp.path(), &["run", s(&study), "--out", s(&out)]);
+    expect_code(&o, 0, "rerun of a finished run");
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("small: already finished in")
+            && String::from_utf8_lossy(&o.stdout).contains("rerun with --fresh"),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    for (n, b) in &files {
+        assert!(bytes(&out.join(n)) == *b, "{n} rewritten by the rerun");
+    }
+
+    // --keep-chunks keeps them; they hold only the varied and derived parameters, and
+    // the final file is the same.
+    let kept = tmp.join("kept");
+    expect_code(
+        &grouser(
+            tmp.path(),
+            &["run", s(&study), "--out", s(&kept), "--keep-chunks"],
+        ),
+        0,
+        "run --keep-chunks",
+    );
+    assert_eq!(chunk_count(&kept.join("chunks")), 1536 / 64);
+    let chunk = grouser::output::read(&kept.join("chunks/chunk-00000000.parquet")).unwrap();
+    let cols: Vec<String> = chunk
+        .get_column_names()
+        .iter()
+        .map(|c| c.to_string())
+        .collect();
+    let outputs = ["p_m", "v_m_s", "F_n_N", "F_tx_N", "F_g_N", "F_x_N"];
+    let mut want = vec!["sample", "block", "w_w_m", "m_kg", "k_x_m", "phi_rad", "s"];
+    want.extend(outputs);
+    want.extend(["status", "reason"]);
+    assert_eq!(cols, want);
+    let all = grouser::output::read(&kept.join("samples.parquet")).unwrap();
+    assert_eq!(all.width(), 2 + 22 + outputs.len() + 2, "every parameter");
+    assert!(bytes(&kept.join("samples.parquet")) == files[1].1);
+}
+
+#[test]
 fn a_damaged_trajectory_file_is_caught_too() {
     let tmp = TempDir::new("damaged-traj");
     let study = root().join("tests/studies/trajectory.toml");
     let out = tmp.join("out");
     expect_code(
-        &grouser(tmp.path(), &["run", s(&study), "--out", s(&out)]),
+        &grouser(
+            tmp.path(),
+            &["run", s(&study), "--out", s(&out), "--keep-chunks"],
+        ),
         0,
         "first run",
     );
+    unfinish(&out);
     let reference = bytes(&out.join("trajectories.parquet"));
     garble(&out.join("chunks/traj-00000001.parquet"), 600);
     let o = grouser(tmp.path(), &["run", s(&study), "--out", s(&out)]);
@@ -356,7 +437,10 @@ fn fresh_deletes_only_the_files_the_manifest_names() {
         "{}",
         stderr(&refused)
     );
-    let f = grouser(tmp.path(), &["run", s(&b), "--out", s(&out), "--fresh"]);
+    let f = grouser(
+        tmp.path(),
+        &["run", s(&b), "--out", s(&out), "--fresh", "--keep-chunks"],
+    );
     expect_code(&f, 0, "another study with --fresh");
     for gone in [
         "dgsm.parquet",
@@ -388,7 +472,15 @@ fn fresh_deletes_only_the_files_the_manifest_names() {
     fs::remove_file(out.join("manifest.txt")).unwrap();
     let o = grouser(
         tmp.path(),
-        &["run", s(&b), "--out", s(&out), "--chunk", "100"],
+        &[
+            "run",
+            s(&b),
+            "--out",
+            s(&out),
+            "--chunk",
+            "100",
+            "--keep-chunks",
+        ],
     );
     expect_code(&o, 0, "resume without a manifest, another --chunk");
     assert!(
@@ -452,7 +544,7 @@ fn planted_links_are_never_written_through() {
     // A linked run.log is refused, not appended to.
     fs::remove_file(out.join("run.log")).unwrap();
     std::os::unix::fs::symlink(&victim, out.join("run.log")).unwrap();
-    let o = grouser(tmp.path(), &["run", s(&study), "--out", s(&out)]);
+    let o = grouser(tmp.path(), &["run", s(&study), "--out", s(&out), "--fresh"]);
     expect_code(&o, 1, "linked run.log");
     assert!(stderr(&o).contains("run.log"), "{}", stderr(&o));
     assert_eq!(fs::read_to_string(&victim).unwrap(), "precious");
@@ -930,11 +1022,18 @@ fn killed_at_random_moments_the_run_resumes_to_identical_bytes() {
         // Six kills per chain; each restart resumes, so later kills land in the assembly
         // and the analyses (a restart after the chunks are done redoes both).
         let mut chain_kills = 0;
+        // After a run that finished, the next starts over (--fresh): a rerun of a
+        // finished run only says so.
+        let mut finished = false;
         for k in 0..40 {
             if chain_kills == 6 {
                 break;
             }
-            let mut child = spawn_run(tmp.path(), &["run", s(&study), "--out", s(&out)]);
+            let mut args = vec!["run", s(&study), "--out", s(&out)];
+            if finished {
+                args.push("--fresh");
+            }
+            let mut child = spawn_run(tmp.path(), &args);
             let delay = full.mul_f64(1.2 * rng.next_f64());
             std::thread::sleep(delay);
             let _ = child.kill();
@@ -943,8 +1042,10 @@ fn killed_at_random_moments_the_run_resumes_to_identical_bytes() {
             if st.signal() == Some(9) {
                 kills += 1;
                 chain_kills += 1;
+                finished = false;
             } else {
                 assert!(st.success(), "chain {chain} kill {k}: {st}");
+                finished = true;
             }
             if chain == 1 && chain_kills == 2 {
                 // A damaged chunk before the next resume.

@@ -5,8 +5,9 @@
 
 use super::common::{Fail, append_run_log, check_out, hostname, load, lock_folder};
 use super::run::finish_outputs;
+use grouser::output::assembly::Assembly;
 use grouser::output::checkpoint::{self, Expected};
-use grouser::output::{self, Manifest};
+use grouser::output::{self, Manifest, files};
 use grouser::runner::Plan;
 use std::path::{Path, PathBuf};
 
@@ -200,6 +201,7 @@ pub(super) fn cmd_merge(out: &Path, dirs: &[PathBuf]) -> Result<u8, Fail> {
         n_chunks: first.n_chunks,
         shard: None,
         outputs: Vec::new(),
+        finished: false,
     };
     if std::fs::symlink_metadata(&out_manifest).is_ok() {
         match Manifest::read(&out_manifest) {
@@ -215,15 +217,54 @@ pub(super) fn cmd_merge(out: &Path, dirs: &[PathBuf]) -> Result<u8, Fail> {
         }
     }
     manifest.write(&out_manifest)?;
+    let progress = super::progress::Progress::new();
+    let design = study.build_design().map_err(|e| {
+        Fail::input(format!(
+            "{}: the design cannot be built: {e}",
+            first.study_file.display()
+        ))
+    })?;
+    let tally = if plan.n_chunks > 0 {
+        progress.phase(&format!(
+            "assembling samples.parquet ({} rows)",
+            plan.total_rows
+        ));
+        files::create_dir_all(out)?;
+        for name in ["samples.parquet", "trajectories.parquet"]
+            .into_iter()
+            .take(if traj { 2 } else { 1 })
+        {
+            if !manifest.outputs.iter().any(|n| n == name) {
+                manifest.outputs.push(name.to_string());
+            }
+        }
+        manifest.write(&out_manifest)?;
+        // Every chunk comes from the shards' checkpoint files, verified as it is read.
+        let assembly = Assembly::create(
+            &study,
+            model.as_ref(),
+            design.as_ref(),
+            &plan,
+            out,
+            chunk_dirs,
+            plan.chunks.clone().collect(),
+            1,
+        )?;
+        assembly.finish()?
+    } else {
+        Default::default()
+    };
     finish_outputs(
         &study,
         model.as_ref(),
         out,
-        &chunk_dirs,
         &plan,
         &mut manifest,
-        &super::progress::Progress::new(),
+        &progress,
+        &tally.implausible,
     )?;
+    manifest.finished = true;
+    manifest.write(&out_manifest)?;
     append_run_log(
         out,
         &format!(

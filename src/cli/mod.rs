@@ -95,6 +95,11 @@ enum Command {
         /// Write OUT/report.html and OUT/figures/ at the end (see `grouser report`).
         #[arg(long)]
         report: bool,
+        /// Keep the checkpoint chunks in OUT/chunks after a successful run (by default
+        /// they are removed once samples.parquet is written; a shard always keeps its
+        /// chunks, they are what `grouser merge` reads).
+        #[arg(long)]
+        keep_chunks: bool,
     },
     /// Draw the figures of a run directory: RUN_DIR/report.html (self-contained) and the
     /// same figures as SVG files under RUN_DIR/figures/.
@@ -263,14 +268,18 @@ pub fn main() -> ExitCode {
             chunk,
             fresh,
             report,
+            keep_chunks,
         } => run::cmd_run(
             &study,
-            out,
-            shard,
-            threads.map(|t| t as usize),
-            chunk,
-            fresh,
-            report,
+            run::RunArgs {
+                out,
+                shard,
+                threads: threads.map(|t| t as usize),
+                chunk,
+                fresh,
+                report,
+                keep_chunks,
+            },
         ),
         Command::Report { run_dir } => report::cmd_report(&run_dir),
         Command::Validate { studies } => validate::cmd_validate(&studies),

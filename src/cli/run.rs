@@ -14,9 +14,10 @@ use super::progress::{Progress, duration, rate};
 use super::signals::{self, RunProgress};
 use grouser::analysis::local::local_analysis;
 use grouser::model::Model;
+use grouser::output::assembly::Assembly;
 use grouser::output::{self, Manifest, ParquetChunkStore, checkpoint, files};
 use grouser::runner::analyze;
-use grouser::runner::{self, Plan};
+use grouser::runner::{self, ChunkStore, Plan};
 use grouser::study::Study;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -32,15 +33,27 @@ fn short(h: &str) -> &str {
     h.get(..12).unwrap_or(h)
 }
 
-pub(super) fn cmd_run(
-    path: &Path,
-    out: Option<PathBuf>,
-    shard: Option<(u64, u64)>,
-    threads: Option<usize>,
-    chunk: Option<u64>,
-    fresh: bool,
-    report: bool,
-) -> Result<u8, Fail> {
+/// The options of `grouser run` (see `Command::Run`).
+pub(super) struct RunArgs {
+    pub out: Option<PathBuf>,
+    pub shard: Option<(u64, u64)>,
+    pub threads: Option<usize>,
+    pub chunk: Option<u64>,
+    pub fresh: bool,
+    pub report: bool,
+    pub keep_chunks: bool,
+}
+
+pub(super) fn cmd_run(path: &Path, args: RunArgs) -> Result<u8, Fail> {
+    let RunArgs {
+        out,
+        shard,
+        threads,
+        chunk,
+        fresh,
+        report,
+        keep_chunks,
+    } = args;
     let study = load(path)?;
     super::common::refuse_external(&study, path, "run")?;
     let model = study.model.build();
@@ -74,7 +87,7 @@ pub(super) fn cmd_run(
     let chunk_dir = dir.join("chunks");
     let manifest_path = dir.join("manifest.txt");
     let mut chunk_size = chunk.unwrap_or(study.run.chunk);
-    let outputs = prepare_folder(
+    let outputs = match prepare_folder(
         &dir,
         &study,
         shard,
@@ -82,7 +95,21 @@ pub(super) fn cmd_run(
         fresh,
         chunk,
         &mut chunk_size,
-    )?;
+    )? {
+        Prepared::Resume(outputs) => outputs,
+        Prepared::Finished => {
+            say(&format!(
+                "{}: already finished in {} ({} rows; its results are there): nothing to do; rerun with --fresh to compute it again",
+                study.name,
+                dir.display(),
+                design.len()
+            ));
+            if report && shard.is_none() {
+                super::report::cmd_report(&root)?;
+            }
+            return Ok(exit::OK);
+        }
+    };
     if design.len().div_ceil(chunk_size) > MAX_CHUNKS {
         return Err(Fail::input(format!(
             "{} rows in chunks of {chunk_size} make more than {MAX_CHUNKS} checkpoint files: use a larger --chunk (or `chunk` under [run]), e.g. --chunk {}",
@@ -101,6 +128,7 @@ pub(super) fn cmd_run(
         n_chunks: plan.n_chunks,
         shard,
         outputs,
+        finished: false,
     };
     manifest.write(&manifest_path)?;
 
@@ -138,32 +166,86 @@ pub(super) fn cmd_run(
     }
     let obs = Progress::new();
     let started = Instant::now();
-    let summary =
-        pool.install(|| runner::run(&study, model.as_ref(), design.as_ref(), &plan, &store, &obs))?;
-    // Failures of the chunks evaluated now are counted by the runner; only the chunks an
-    // earlier run committed are read back.
-    let failed_total = summary.failed
-        + output::count_failures(&chunk_dir, summary.resumed_chunks.iter().copied())?;
+    // The final files are written while the chunks complete (`output::assembly`): the
+    // chunks committed by an earlier run are read back in their place.
+    let assembly = if shard.is_none() && plan.n_chunks > 0 {
+        record_output(&mut manifest, &root, "samples.parquet")?;
+        if !study.run.trajectory_times.is_empty() {
+            record_output(&mut manifest, &root, "trajectories.parquet")?;
+        }
+        Some(Assembly::create(
+            &study,
+            model.as_ref(),
+            design.as_ref(),
+            &plan,
+            &root,
+            vec![chunk_dir.clone()],
+            store.committed()?,
+            n_threads,
+        )?)
+    } else {
+        None
+    };
+    let sink: &dyn runner::ChunkSink = match &assembly {
+        Some(a) => a,
+        None => &runner::Discard,
+    };
+    let summary = pool.install(|| {
+        runner::run(
+            &study,
+            model.as_ref(),
+            design.as_ref(),
+            &plan,
+            &store,
+            sink,
+            &obs,
+        )
+    })?;
 
     let analysis_started = Instant::now();
-    if shard.is_none() {
+    let failed_total;
+    if let Some(assembly) = &assembly {
+        obs.phase(&format!(
+            "finishing samples.parquet ({} rows)",
+            plan.total_rows
+        ));
+        let tally = pool.install(|| assembly.finish())?;
+        failed_total = tally.failed;
         // The analyses run in the run's pool (--threads), not in rayon's global one.
         pool.install(|| {
             finish_outputs(
                 &study,
                 model.as_ref(),
                 &root,
-                std::slice::from_ref(&chunk_dir),
                 &plan,
                 &mut manifest,
                 &obs,
+                &tally.implausible,
             )
         })?;
         if failed_total > 0 {
             let (st, re) = output::read_status_reason(&root.join("samples.parquet"))?;
             print!("{}", output::summary::failures(&st, &re));
         }
+    } else if shard.is_none() {
+        // A local design: no rows, only the analyses at the base point.
+        failed_total = 0;
+        pool.install(|| {
+            finish_outputs(
+                &study,
+                model.as_ref(),
+                &root,
+                &plan,
+                &mut manifest,
+                &obs,
+                &[],
+            )
+        })?;
     } else {
+        // Failures of the chunks evaluated now are counted by the runner; only the chunks
+        // an earlier run committed are read back.
+        failed_total = summary.failed
+            + output::count_failures(&chunk_dir, summary.resumed_chunks.iter().copied())?;
         let done = dir.join("shard.done");
         files::write_bytes_atomic(
             &done,
@@ -173,6 +255,16 @@ pub(super) fn cmd_run(
             )
             .as_bytes(),
         )?;
+    }
+    if shard.is_none() {
+        // Finished: a rerun says so instead of recomputing, and the chunks (a second copy
+        // of samples.parquet) go unless asked to stay.
+        manifest.finished = true;
+        manifest.write(&manifest_path)?;
+        if !keep_chunks && let Err(e) = manifest.remove_chunks(&dir) {
+            // The results are complete: a chunk folder left behind is not a failure.
+            eprintln!("note: the chunks stay: {e}");
+        }
     }
     signals::set_progress(None);
     let wall = started.elapsed().as_secs_f64();
@@ -207,7 +299,7 @@ pub(super) fn cmd_run(
         ));
     } else {
         say(&format!(
-            "{}: {} rows evaluated in {} ({} on {n_threads} threads)\n  {} resumed from checkpoints, {failed_total} failed; total wall time {} ({} of it assembling and analysing)\n  -> {}",
+            "{}: {} rows evaluated in {} ({} on {n_threads} threads)\n  {} resumed from checkpoints, {failed_total} failed; total wall time {} ({} of it finishing the files and analysing)\n  -> {}",
             study.name,
             summary.evaluated,
             duration(eval_s),
@@ -237,7 +329,7 @@ pub(super) fn cmd_run(
 /// Decide what the checkpoints already in `dir` mean for this run (the folder is
 /// locked): resume them (with the chunk size they were written with), refuse, or, with
 /// `--fresh`, discard exactly the files an earlier manifest names. Returns the outputs
-/// the folder's manifest keeps listing.
+/// the folder's manifest keeps listing, or that the run there already finished.
 fn prepare_folder(
     dir: &Path,
     study: &Study,
@@ -246,7 +338,7 @@ fn prepare_folder(
     fresh: bool,
     chunk: Option<u64>,
     chunk_size: &mut u64,
-) -> Result<Vec<String>, Fail> {
+) -> Result<Prepared, Fail> {
     let manifest_path = dir.join("manifest.txt");
     let chunk_dir = dir.join("chunks");
     if std::fs::symlink_metadata(&manifest_path).is_ok() {
@@ -264,7 +356,7 @@ fn prepare_folder(
                 short(&m.study_hash),
                 dir.display()
             );
-            return Ok(Vec::new());
+            return Ok(Prepared::Resume(Vec::new()));
         }
         if !same {
             let shard_text = |s: Option<(u64, u64)>| {
@@ -288,12 +380,15 @@ fn prepare_folder(
             );
         }
         *chunk_size = m.chunk;
-        return Ok(m.outputs);
+        if m.finished {
+            return Ok(Prepared::Finished);
+        }
+        return Ok(Prepared::Resume(m.outputs));
     }
     // No manifest: the commit records of the chunks tell whose they are.
     let present = checkpoint::chunk_indices(&chunk_dir)?;
     if present.is_empty() {
-        return Ok(Vec::new());
+        return Ok(Prepared::Resume(Vec::new()));
     }
     if fresh {
         return Err(Fail::runtime(format!(
@@ -323,7 +418,15 @@ fn prepare_folder(
         }
         *chunk_size = c;
     }
-    Ok(Vec::new())
+    Ok(Prepared::Resume(Vec::new()))
+}
+
+/// What `prepare_folder` found.
+enum Prepared {
+    /// Run (or resume) into the folder; its manifest lists these outputs.
+    Resume(Vec<String>),
+    /// The folder holds this study's finished run.
+    Finished,
 }
 
 /// Record `name` as an output of the folder's manifest (before it is written, so that a
@@ -336,49 +439,22 @@ fn record_output(manifest: &mut Manifest, root: &Path, name: &str) -> Result<(),
     Ok(())
 }
 
-/// Assemble the final files of a complete run (or a merge) and run the analyses; prints
-/// the rankings of every kept output on stdout, the progress of each phase on stderr.
+/// Run the analyses of a complete run (or a merge) whose final files are written;
+/// prints the rankings of every kept output on stdout, the progress of each phase on
+/// stderr. `implausible`: the rows the model calls physically impossible, per output, as
+/// counted by the assembly.
 pub(super) fn finish_outputs(
     study: &Study,
     model: &dyn Model,
     root: &Path,
-    chunk_dirs: &[PathBuf],
     plan: &Plan,
     manifest: &mut Manifest,
     progress: &Progress,
+    implausible: &[analyze::Implausible],
 ) -> Result<(), Fail> {
     files::create_dir_all(root)?;
     let rows = plan.total_rows;
     let md = output::study_metadata(study, model, rows);
-    if plan.n_chunks > 0 {
-        progress.phase(&format!("assembling samples.parquet ({rows} rows)"));
-        record_output(manifest, root, "samples.parquet")?;
-        let written = output::assemble(
-            chunk_dirs,
-            plan,
-            &study.hash,
-            &root.join("samples.parquet"),
-            output::study_metadata_with_text(study, model, rows),
-            false,
-        )?;
-        if written != rows {
-            files::remove_plain_file(&root.join("samples.parquet"))?;
-            return Err(Fail::runtime(format!(
-                "the checkpoints hold {written} rows, the design has {rows}: rerun the same command (the chunks are verified again)"
-            )));
-        }
-        if !study.run.trajectory_times.is_empty() {
-            record_output(manifest, root, "trajectories.parquet")?;
-            output::assemble(
-                chunk_dirs,
-                plan,
-                &study.hash,
-                &root.join("trajectories.parquet"),
-                md.clone(),
-                true,
-            )?;
-        }
-    }
     let local = match &study.analyses.local {
         Some(opts) => {
             progress.phase("local analysis at the base point");
@@ -473,7 +549,7 @@ pub(super) fn finish_outputs(
         }
     }
     progress.done();
-    for i in implausible_rows(study, model, &names, chunk_dirs, plan)? {
+    for i in implausible {
         eprintln!(
             "warning: output {}: {} of {} rows are physically impossible (first: sample {}): {}",
             i.output, i.rows, i.of, i.first_row, i.reason
@@ -523,41 +599,6 @@ fn print_plain_results(
         super::local::print_tables(study, model, r);
     }
     Ok(())
-}
-
-/// The rows whose outputs the model calls physically impossible, counted chunk by chunk
-/// (memory bounded by the chunk size, whatever the number of rows).
-fn implausible_rows(
-    study: &Study,
-    model: &dyn Model,
-    names: &[String],
-    chunk_dirs: &[PathBuf],
-    plan: &Plan,
-) -> Result<Vec<analyze::Implausible>, Fail> {
-    let mut all: Vec<analyze::Implausible> = Vec::new();
-    let mut valid = 0u64;
-    for c in 0..plan.n_chunks {
-        let Some(path) = chunk_dirs
-            .iter()
-            .map(|d| checkpoint::chunk_path(d, c))
-            .find(|p| p.exists())
-        else {
-            continue;
-        };
-        let ev = output::global::read_evaluated(&path, study, model)?;
-        valid += ev.valid.iter().filter(|&&v| v).count() as u64;
-        for mut i in analyze::implausible(study, model, names, &ev) {
-            i.first_row += c * plan.chunk;
-            match all.iter_mut().find(|a| a.output == i.output) {
-                Some(a) => a.rows += i.rows,
-                None => all.push(i),
-            }
-        }
-    }
-    for a in &mut all {
-        a.of = valid;
-    }
-    Ok(all)
 }
 
 /// The tables a phase wrote, as lines of at most 100 columns.

@@ -218,27 +218,13 @@ pub struct Verified {
 /// Verify chunk `c` completely (record, sizes, hashes, sample ids) and return its frames.
 /// `Err` is the reason the chunk cannot be trusted.
 pub fn verify(dir: &Path, c: u64, want: &Expected<'_>) -> Result<Verified, String> {
-    verify_files(dir, c, want, None)
-}
-
-/// `verify`, reading only the chunk file (`Some(false)`), only the trajectory file
-/// (`Some(true)`) or both (`None`); the record is checked in every case.
-fn verify_files(
-    dir: &Path,
-    c: u64,
-    want: &Expected<'_>,
-    only_traj: Option<bool>,
-) -> Result<Verified, String> {
-    let mut r = check_record(dir, c, want)?;
+    let r = check_record(dir, c, want)?;
     let mut samples = None;
     let mut trajectories = None;
     let chunk_name = chunk_path(dir, c)
         .file_name()
         .map(|n| n.to_string_lossy().to_string())
         .unwrap_or_default();
-    if let Some(t) = only_traj {
-        r.files.retain(|(n, _)| (*n == chunk_name) != t);
-    }
     for (name, w) in &r.files {
         let bytes = read_checked(dir, name, w)?;
         let df = frame(bytes, name)?;
@@ -260,12 +246,6 @@ fn verify_files(
             }
             trajectories = Some(df);
         }
-    }
-    if only_traj == Some(true) {
-        return Ok(Verified {
-            samples: DataFrame::empty(),
-            trajectories: Some(trajectories.ok_or("its commit record lists no trajectory file")?),
-        });
     }
     Ok(Verified {
         samples: samples.ok_or("its commit record does not list the chunk file")?,
@@ -351,28 +331,4 @@ pub fn records(dir: &Path) -> io::Result<Vec<ChunkRecord>> {
         }
     }
     Ok(out)
-}
-
-/// Read the frame of a verified chunk for assembly (`traj` selects the trajectories).
-pub fn read_for_assembly(
-    dir: &Path,
-    c: u64,
-    want: &Expected<'_>,
-    traj: bool,
-) -> io::Result<DataFrame> {
-    let v = verify_files(dir, c, want, Some(traj)).map_err(|why| {
-        io::Error::new(
-            io::ErrorKind::InvalidData,
-            format!(
-                "chunk {c} ({}) is damaged: {why}; rerun the same command: it moves the damaged chunk aside and recomputes it",
-                chunk_path(dir, c).display()
-            ),
-        )
-    })?;
-    if traj {
-        v.trajectories
-            .ok_or_else(|| io_at("read", &traj_path(dir, c), "no trajectory file committed"))
-    } else {
-        Ok(v.samples)
-    }
 }

@@ -139,7 +139,8 @@ pub struct TempFile {
     tmp: PathBuf,
     target: PathBuf,
     file: Option<BufWriter<File>>,
-    hasher: Sha256,
+    /// `None` for a file nothing verifies by its hash (`create_unhashed`).
+    hasher: Option<Sha256>,
     bytes: u64,
     /// The first I/O error a write met (reported instead of a writer's own wording).
     io_error: Option<String>,
@@ -149,6 +150,16 @@ pub struct TempFile {
 impl TempFile {
     /// Create the temporary file for `target` (in `target`'s folder).
     pub fn create(target: &Path) -> io::Result<TempFile> {
+        Self::create_with(target, true)
+    }
+
+    /// `create`, without hashing the bytes (`finish` then reports an empty hash): for
+    /// the final result files, which no commit record names.
+    pub fn create_unhashed(target: &Path) -> io::Result<TempFile> {
+        Self::create_with(target, false)
+    }
+
+    fn create_with(target: &Path, hashing: bool) -> io::Result<TempFile> {
         let dir = target.parent().unwrap_or(Path::new("."));
         let name = target
             .file_name()
@@ -168,7 +179,7 @@ impl TempFile {
                         tmp,
                         target: target.to_path_buf(),
                         file: Some(BufWriter::with_capacity(BUF, f)),
-                        hasher: Sha256::new(),
+                        hasher: hashing.then(Sha256::new),
                         bytes: 0,
                         io_error: None,
                         persisted: false,
@@ -204,13 +215,28 @@ impl TempFile {
             .map_err(|e| io_kind_at("fsync", &self.target, e))?;
         Ok(Written {
             bytes: self.bytes,
-            sha256: hex(&self.hasher.clone().finalize()),
+            sha256: self
+                .hasher
+                .as_ref()
+                .map(|h| hex(&h.clone().finalize()))
+                .unwrap_or_default(),
         })
     }
 
     /// Rename into place (the commit point) and fsync the folder. Call `finish` first (a
     /// buffer left unflushed is flushed here, without an fsync).
-    pub fn persist(mut self) -> io::Result<()> {
+    pub fn persist(self) -> io::Result<()> {
+        let dir = self.target.parent().map(Path::to_path_buf);
+        self.persist_unsynced()?;
+        if let Some(dir) = dir {
+            sync_dir(&dir);
+        }
+        Ok(())
+    }
+
+    /// Rename into place without fsyncing the folder: for a commit that renames several
+    /// files into one folder and then fsyncs it once (`sync_dir`).
+    pub fn persist_unsynced(mut self) -> io::Result<()> {
         if let Some(w) = self.file.take() {
             w.into_inner()
                 .map_err(|e| io_kind_at("write", &self.target, e.into_error()))?;
@@ -224,16 +250,6 @@ impl TempFile {
         })?;
         self.persisted = true;
         live().retain(|p| p != &self.tmp);
-        if let Some(dir) = self.target.parent() {
-            let dir = if dir.as_os_str().is_empty() {
-                Path::new(".")
-            } else {
-                dir
-            };
-            if let Ok(d) = File::open(dir) {
-                let _ = d.sync_all();
-            }
-        }
         Ok(())
     }
 
@@ -250,7 +266,9 @@ impl Write for TempFile {
         let f = self.file.as_mut().expect("temp file open until persisted");
         match f.write(buf) {
             Ok(n) => {
-                self.hasher.update(&buf[..n]);
+                if let Some(h) = &mut self.hasher {
+                    h.update(&buf[..n]);
+                }
                 self.bytes += n as u64;
                 Ok(n)
             }
@@ -287,6 +305,19 @@ impl Drop for TempFile {
             let _ = fs::remove_file(&self.tmp);
             live().retain(|p| p != &self.tmp);
         }
+    }
+}
+
+/// Fsync a folder (its entries: the renames into it), best effort: a folder that cannot
+/// be opened for it (some file systems) is left to the kernel.
+pub fn sync_dir(dir: &Path) {
+    let dir = if dir.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        dir
+    };
+    if let Ok(d) = File::open(dir) {
+        let _ = d.sync_all();
     }
 }
 

@@ -9,6 +9,7 @@
 //! goes into a Parquet file: that is the run log's job, so the bytes depend only on the
 //! study.
 
+pub mod assembly;
 pub mod checkpoint;
 pub mod files;
 pub mod global;
@@ -246,6 +247,14 @@ pub fn write_atomic(
 /// without this `pyarrow.parquet.read_schema(f).metadata` and pandas' `DataFrame.attrs`
 /// would not see grouser's keys (polars reads both forms).
 fn with_arrow_schema(schema: &Schema, md: Vec<(String, String)>) -> io::Result<KeyValueMetadata> {
+    arrow_schema_pairs(schema, md).map(KeyValueMetadata::from_static)
+}
+
+/// The pairs of `with_arrow_schema`: the `ARROW:schema` entry first, then `md`.
+pub(crate) fn arrow_schema_pairs(
+    schema: &Schema,
+    md: Vec<(String, String)>,
+) -> io::Result<Vec<(String, String)>> {
     use base64::Engine as _;
     let b64 = base64::engine::general_purpose::STANDARD;
     let bad =
@@ -271,7 +280,7 @@ fn with_arrow_schema(schema: &Schema, md: Vec<(String, String)>) -> io::Result<K
     let mut all = Vec::with_capacity(md.len() + 1);
     all.push((kv.key, b64.encode(&framed)));
     all.extend(md);
-    Ok(KeyValueMetadata::from_static(all))
+    Ok(all)
 }
 
 fn write_atomic_with(
@@ -305,57 +314,6 @@ fn write_parquet_temp(
         .finish(df);
     match r {
         Ok(_) => Ok(tmp),
-        Err(e) => Err(tmp.write_error(e)),
-    }
-}
-
-/// Write a checkpoint chunk file (samples or trajectories) into a temporary file for
-/// `path` (not yet fsynced or renamed): uncompressed, one row group, no column statistics
-/// and plain encoding for the numeric columns. Nothing reads a chunk's statistics (the
-/// assembly reads every chunk whole), and polars' default per column and chunk (min/max
-/// statistics, a cardinality estimate then a trial dictionary for every float column,
-/// which never pays for continuous inputs) cost 15-28 % of a run's CPU (issue 12). The
-/// string columns (`block`, `status`, `reason`: a few distinct values) keep polars'
-/// dictionary encoding. The values read back are the same, so the assembled files do
-/// not change.
-fn write_chunk_temp(path: &Path, df: &mut DataFrame) -> io::Result<TempFile> {
-    use polars_arrow::datatypes::PhysicalType as Pt;
-    use polars_parquet::write::{
-        CompressionOptions, Encoding, FileWriter, StatisticsOptions, Version, WriteOptions,
-        row_group_iter,
-    };
-    let mut tmp = TempFile::create(path)?;
-    df.rechunk_mut();
-    let schema = df.schema().to_arrow(CompatLevel::newest());
-    let encodings: Vec<Vec<Encoding>> = schema
-        .iter_values()
-        .map(|f| match f.dtype.to_physical_type() {
-            Pt::Primitive(_) => vec![Encoding::Plain],
-            _ => polars_parquet::write::get_dtype_encoding(&f.dtype),
-        })
-        .collect();
-    let options = WriteOptions {
-        statistics: StatisticsOptions::empty(),
-        version: Version::V1,
-        compression: CompressionOptions::Uncompressed,
-        data_page_size: None,
-    };
-    let r = (|| -> PolarsResult<()> {
-        let mut w = FileWriter::try_new(&mut tmp, schema, options)?;
-        let fields = w.parquet_schema().fields().to_vec();
-        for batch in df.iter_chunks(CompatLevel::newest(), false) {
-            let rows = batch.len() as u64;
-            if rows == 0 {
-                continue;
-            }
-            let rg = row_group_iter(batch, encodings.clone().into(), fields.clone(), options);
-            w.write(rows, rg)?;
-        }
-        w.end(None)?;
-        Ok(())
-    })();
-    match r {
-        Ok(()) => Ok(tmp),
         Err(e) => Err(tmp.write_error(e)),
     }
 }
@@ -440,8 +398,9 @@ pub fn chunk_frame(study: &Study, model: &dyn Model, ch: &ChunkResult) -> io::Re
         .collect();
     let block: Vec<&str> = idx.iter().map(|&i| labels[i].1.as_str()).collect();
     cols.push(Column::new("block".into(), block));
-    for (p, v) in study.registry.specs.iter().zip(&ch.params) {
-        cols.push(Column::new(p.column().as_str().into(), v.clone()));
+    for (&p, v) in ch.param_index.iter().zip(&ch.params) {
+        let name = study.registry.specs[p].column();
+        cols.push(Column::new(name.as_str().into(), v.clone()));
     }
     for (&k, v) in study.outputs.iter().zip(&ch.outputs) {
         cols.push(Column::new(
@@ -494,6 +453,7 @@ pub struct ParquetChunkStore<'a> {
     pub model: &'a dyn Model,
     pub plan: Plan,
     committed: BTreeSet<u64>,
+    table: assembly::SamplesTable<'a>,
 }
 
 impl<'a> ParquetChunkStore<'a> {
@@ -551,6 +511,7 @@ impl<'a> ParquetChunkStore<'a> {
                 model,
                 plan,
                 committed,
+                table: assembly::SamplesTable::new(study, model, false),
             },
             damaged,
         ))
@@ -570,15 +531,26 @@ impl ChunkStore for ParquetChunkStore<'_> {
         };
         let mut files = Vec::new();
         if !self.study.run.trajectory_times.is_empty() {
-            let mut t = trajectory_frame(self.study, self.model, ch)?;
             let p = traj_path(&self.dir, ch.index);
-            let mut tmp = write_chunk_temp(&p, &mut t)?;
+            let cols = assembly::trajectory_columns(self.study, self.model);
+            let mut w = assembly::TableWriter::create(&p, &cols, None, true)?;
+            let tr = &ch.trajectory;
+            if !tr.is_empty() {
+                let times = &self.study.run.trajectory_times;
+                let arrays = assembly::trajectory_arrays(times, &tr.sample, &tr.t, &tr.values);
+                w.write(tr.len(), arrays.finish())?;
+            }
+            let mut tmp = w.end()?;
             files.push((name(&p), tmp.finish()?));
-            tmp.persist()?;
+            tmp.persist_unsynced()?;
         }
-        let mut df = chunk_frame(self.study, self.model, ch)?;
         let p = chunk_path(&self.dir, ch.index);
-        let mut tmp = write_chunk_temp(&p, &mut df)?;
+        let mut w = assembly::TableWriter::create(&p, &self.table.columns, None, true)?;
+        w.write(
+            ch.len(),
+            self.table.arrays(&assembly::SampleRows::of(ch)).finish(),
+        )?;
+        let mut tmp = w.end()?;
         files.insert(0, (name(&p), tmp.finish()?));
         let record = ChunkRecord {
             chunk: ch.index,
@@ -587,137 +559,25 @@ impl ChunkStore for ParquetChunkStore<'_> {
             study_hash: self.study.hash.clone(),
             files,
         };
-        files::write_bytes_atomic(
-            &record_path(&self.dir, ch.index),
-            record.to_text().as_bytes(),
-        )?;
-        tmp.persist()
+        let mut rec = TempFile::create(&record_path(&self.dir, ch.index))?;
+        {
+            use std::io::Write as _;
+            rec.write_all(record.to_text().as_bytes())
+                .map_err(|e| io_kind_at("write", rec.target(), e))?;
+        }
+        rec.finish()?;
+        rec.persist_unsynced()?;
+        tmp.persist_unsynced()?;
+        // One fsync of the folder for the two or three renames: the files' bytes were
+        // fsynced before them, the renames are durable after it.
+        files::sync_dir(&self.dir);
+        Ok(())
     }
 }
 
 /// Indices of the chunk files in a chunk folder (verified or not).
 pub fn committed_chunks(dir: &Path) -> io::Result<BTreeSet<u64>> {
     checkpoint::chunk_indices(dir)
-}
-
-/// Stream the chunks of `plan` (each found in one of `dirs`, verified against its commit
-/// record and `study_hash`) into one file at `out`, with row groups of `ROW_GROUP` rows
-/// and the study's metadata. Memory stays at about one row group plus one chunk. `traj`
-/// selects the trajectory files instead of the sample files.
-pub fn assemble(
-    dirs: &[PathBuf],
-    plan: &Plan,
-    study_hash: &str,
-    out: &Path,
-    metadata: Vec<(String, String)>,
-    traj: bool,
-) -> io::Result<u64> {
-    let mut tmp = TempFile::create(out)?;
-    match stream_chunks(dirs, plan, study_hash, metadata, traj, &mut tmp) {
-        Ok(rows) => {
-            tmp.commit()?;
-            Ok(rows)
-        }
-        Err(AsmError::Io(e)) => Err(e),
-        Err(AsmError::Write(e)) => Err(tmp.write_error(e)),
-    }
-}
-
-enum AsmError {
-    Io(io::Error),
-    Write(PolarsError),
-}
-
-impl From<io::Error> for AsmError {
-    fn from(e: io::Error) -> Self {
-        AsmError::Io(e)
-    }
-}
-
-fn stream_chunks<'t>(
-    dirs: &[PathBuf],
-    plan: &Plan,
-    study_hash: &str,
-    metadata: Vec<(String, String)>,
-    traj: bool,
-    tmp: &'t mut TempFile,
-) -> Result<u64, AsmError> {
-    let mut sink = Some(tmp);
-    let mut writer: Option<polars::io::parquet::write::BatchedWriter<&'t mut TempFile>> = None;
-    let mut pending: Option<DataFrame> = None;
-    let mut rows = 0u64;
-    let mut flush =
-        |df: &mut DataFrame,
-         writer: &mut Option<polars::io::parquet::write::BatchedWriter<&'t mut TempFile>>|
-         -> Result<(), PolarsError> {
-            if writer.is_none() {
-                *writer = Some(
-                    ParquetWriter::new(sink.take().expect("one writer per file"))
-                        .with_compression(ParquetCompression::Zstd(None))
-                        .with_key_value_metadata(Some(with_arrow_schema(
-                            df.schema(),
-                            metadata.clone(),
-                        )?))
-                        .set_parallel(false)
-                        .batched(df.schema())?,
-                );
-            }
-            df.rechunk_mut();
-            writer
-                .as_mut()
-                .expect("writer just created")
-                .write_batch(df)
-        };
-    for c in plan.chunks.clone() {
-        let dir = dirs
-            .iter()
-            .find(|d| chunk_path(d, c).exists())
-            .ok_or_else(|| {
-                io::Error::new(
-                    io::ErrorKind::NotFound,
-                    format!(
-                        "chunk {c} is missing from {}",
-                        dirs.iter()
-                            .map(|d| d.display().to_string())
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    ),
-                )
-            })?;
-        let want = Expected {
-            rows: plan.rows_of(c),
-            chunk_size: plan.chunk,
-            study_hash,
-            traj,
-        };
-        let df = checkpoint::read_for_assembly(dir, c, &want, traj)?;
-        rows += df.height() as u64;
-        let mut acc = match pending.take() {
-            None => df,
-            Some(mut p) => {
-                p.vstack_mut_owned(df).map_err(pl)?;
-                p
-            }
-        };
-        while acc.height() >= ROW_GROUP {
-            let mut head = acc.slice(0, ROW_GROUP);
-            flush(&mut head, &mut writer).map_err(AsmError::Write)?;
-            acc = acc.slice(ROW_GROUP as i64, acc.height() - ROW_GROUP);
-        }
-        pending = Some(acc);
-    }
-    if let Some(mut p) = pending.take()
-        && (p.height() > 0 || writer.is_none())
-    {
-        flush(&mut p, &mut writer).map_err(AsmError::Write)?;
-    }
-    match writer {
-        Some(w) => {
-            w.finish().map_err(AsmError::Write)?;
-        }
-        None => return Err(io::Error::other("no chunks to assemble").into()),
-    }
-    Ok(rows)
 }
 
 /// The run manifest (`manifest.txt`): what a folder's checkpoints belong to, and which
@@ -734,6 +594,9 @@ pub struct Manifest {
     pub shard: Option<(u64, u64)>,
     /// Output files grouser wrote into the folder (plain names, e.g. `sobol.parquet`).
     pub outputs: Vec<String>,
+    /// The run finished: its final files are written and its chunks removed (unless it
+    /// kept them). `state = finished` in the file; `running` (or no `state`) otherwise.
+    pub finished: bool,
 }
 
 /// Whether `name` may be listed as an output: a plain file name inside the folder.
@@ -752,13 +615,14 @@ impl Manifest {
             .map(|(k, n)| format!("{k}/{n}"))
             .unwrap_or_else(|| "none".into());
         let text = format!(
-            "# grouser run manifest: the checkpoints in this folder belong to this study\nstudy_hash = {}\nstudy_file = {}\ntotal_rows = {}\nchunk = {}\nn_chunks = {}\nshard = {shard}\noutputs = {}\n",
+            "# grouser run manifest: the checkpoints in this folder belong to this study\nstudy_hash = {}\nstudy_file = {}\ntotal_rows = {}\nchunk = {}\nn_chunks = {}\nshard = {shard}\noutputs = {}\nstate = {}\n",
             self.study_hash,
             self.study_file.display(),
             self.total_rows,
             self.chunk,
             self.n_chunks,
-            self.outputs.join(" ")
+            self.outputs.join(" "),
+            if self.finished { "finished" } else { "running" }
         );
         files::write_bytes_atomic(path, text.as_bytes()).map(|_| ())
     }
@@ -849,6 +713,17 @@ impl Manifest {
             }
             Err(_) => Vec::new(),
         };
+        let finished = match get("state") {
+            Ok((v, _)) if v == "finished" => true,
+            Ok((v, _)) if v == "running" => false,
+            Ok((v, l)) => {
+                return Err(bad(
+                    Some(l),
+                    format!("`state = {v}` is not running or finished"),
+                ));
+            }
+            Err(_) => false,
+        };
         Ok(Manifest {
             study_hash,
             study_file: PathBuf::from(get("study_file")?.0),
@@ -857,7 +732,43 @@ impl Manifest {
             n_chunks,
             shard,
             outputs,
+            finished,
         })
+    }
+
+    /// Delete the chunk files, commit records and trajectory files of this manifest's
+    /// chunks from `dir/chunks` (and the folder, if that empties it). Returns how many
+    /// files were removed.
+    /// A chunk folder that is a symbolic link is refused (grouser never deletes through
+    /// links).
+    pub fn remove_chunks(&self, dir: &Path) -> io::Result<usize> {
+        let chunks = dir.join("chunks");
+        match fs::symlink_metadata(&chunks) {
+            Ok(m) if m.file_type().is_symlink() => {
+                return Err(io_at(
+                    "remove the checkpoints in",
+                    &chunks,
+                    "it is a symbolic link, and grouser does not delete through links: remove it yourself",
+                ));
+            }
+            Ok(m) if m.is_dir() => {}
+            _ => return Ok(0),
+        }
+        let mut n = 0;
+        for c in checkpoint::chunk_indices(&chunks)?
+            .into_iter()
+            .filter(|&c| c < self.n_chunks)
+        {
+            for p in [
+                chunk_path(&chunks, c),
+                record_path(&chunks, c),
+                traj_path(&chunks, c),
+            ] {
+                n += usize::from(files::remove_plain_file(&p)?);
+            }
+        }
+        let _ = fs::remove_dir(&chunks); // only if now empty
+        Ok(n)
     }
 
     /// Delete every file this manifest says grouser wrote in `dir`: its chunk files and
@@ -865,33 +776,7 @@ impl Manifest {
     /// through a symbolic link, never a file it does not name (moved-aside chunks in
     /// `chunks/damaged/` and foreign files stay). Returns how many files were removed.
     pub fn discard(&self, dir: &Path) -> io::Result<usize> {
-        let chunks = dir.join("chunks");
-        let mut n = 0;
-        match fs::symlink_metadata(&chunks) {
-            Ok(m) if m.file_type().is_symlink() => {
-                return Err(io_at(
-                    "discard the checkpoints in",
-                    &chunks,
-                    "it is a symbolic link, and grouser does not delete through links: remove it yourself",
-                ));
-            }
-            Ok(m) if m.is_dir() => {
-                for c in checkpoint::chunk_indices(&chunks)?
-                    .into_iter()
-                    .filter(|&c| c < self.n_chunks)
-                {
-                    for p in [
-                        chunk_path(&chunks, c),
-                        record_path(&chunks, c),
-                        traj_path(&chunks, c),
-                    ] {
-                        n += usize::from(files::remove_plain_file(&p)?);
-                    }
-                }
-                let _ = fs::remove_dir(&chunks); // only if now empty
-            }
-            _ => {}
-        }
+        let mut n = self.remove_chunks(dir)?;
         for name in self
             .outputs
             .iter()

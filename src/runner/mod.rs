@@ -15,10 +15,10 @@ pub mod timeline;
 use crate::model::{Invalid, Model};
 use crate::sampling::designs::{Block, Design};
 use crate::study::Study;
-use rayon::prelude::*;
 use std::collections::BTreeSet;
 use std::ops::Range;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 /// Rows per `Model::evaluate_batch` call in `evaluate_chunk`.
@@ -28,13 +28,25 @@ const BATCH: usize = 256;
 pub const STATUS_OK: &str = "ok";
 pub const STATUS_DERIVED: &str = "derived_error";
 
+/// Every status a row can have: ok, a failed derived parameter, or a model's `Invalid`.
+pub const STATUSES: [&str; 4] = [STATUS_OK, STATUS_DERIVED, "invalid_domain", "non_finite"];
+
+/// The static status string equal to `s`, if it is one of `STATUSES`.
+pub fn known_status(s: &str) -> Option<&'static str> {
+    STATUSES.iter().copied().find(|k| *k == s)
+}
+
 /// The evaluated rows of one chunk, column-major.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ChunkResult {
     pub index: u64,
     pub rows: Range<u64>,
     pub block: Vec<Block>,
-    /// One column per registry parameter.
+    /// The registry indices of the parameter columns in `params`, ascending: the varied
+    /// and derived parameters (`Study::varying`) for an evaluated chunk, every parameter
+    /// for `sample_chunk`. The others are the study's base values in every row.
+    pub param_index: Vec<usize>,
+    /// One column per entry of `param_index`.
     pub params: Vec<Vec<f64>>,
     /// One column per kept output; `None` where the row failed.
     pub outputs: Vec<Vec<Option<f64>>>,
@@ -90,8 +102,57 @@ pub fn trajectory_columns(study: &Study, model: &dyn Model) -> Vec<usize> {
 }
 
 impl ChunkResult {
+    /// An empty chunk `index` of `rows` holding the parameters `param_index` and
+    /// `n_outputs` output columns.
+    pub fn empty(index: u64, rows: Range<u64>, param_index: Vec<usize>, n_outputs: usize) -> Self {
+        let len = (rows.end - rows.start) as usize;
+        ChunkResult {
+            index,
+            rows,
+            block: Vec::with_capacity(len),
+            params: vec![Vec::with_capacity(len); param_index.len()],
+            param_index,
+            outputs: vec![Vec::with_capacity(len); n_outputs],
+            status: Vec::with_capacity(len),
+            reason: Vec::with_capacity(len),
+            trajectory: Trajectory::default(),
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.status.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.status.is_empty()
+    }
+
     pub fn failures(&self) -> u64 {
         self.status.iter().filter(|s| **s != STATUS_OK).count() as u64
+    }
+
+    /// The column of parameter `p` (a registry index), if the chunk holds it.
+    pub fn param(&self, p: usize) -> Option<&[f64]> {
+        self.param_index
+            .iter()
+            .position(|&q| q == p)
+            .map(|j| self.params[j].as_slice())
+    }
+
+    /// Row `r`'s whole parameter vector: `base` (the study's base values) with the
+    /// columns the chunk holds.
+    pub fn row_into(&self, r: usize, base: &[f64], x: &mut [f64]) {
+        x.copy_from_slice(base);
+        for (&p, col) in self.param_index.iter().zip(&self.params) {
+            x[p] = col[r];
+        }
+    }
+
+    /// Append parameter vector `x`'s held columns.
+    fn push_params(&mut self, x: &[f64]) {
+        for (col, &p) in self.params.iter_mut().zip(&self.param_index) {
+            col.push(x[p]);
+        }
     }
 }
 
@@ -108,18 +169,7 @@ pub fn evaluate_chunk(
     index: u64,
     rows: Range<u64>,
 ) -> ChunkResult {
-    let np = study.registry.len();
-    let len = (rows.end - rows.start) as usize;
-    let mut res = ChunkResult {
-        index,
-        rows: rows.clone(),
-        block: Vec::with_capacity(len),
-        params: vec![Vec::with_capacity(len); np],
-        outputs: vec![Vec::with_capacity(len); study.outputs.len()],
-        status: Vec::with_capacity(len),
-        reason: Vec::with_capacity(len),
-        trajectory: Trajectory::default(),
-    };
+    let mut res = ChunkResult::empty(index, rows.clone(), study.varying(), study.outputs.len());
     if study.run.trajectory_times.is_empty() {
         evaluate_batched(study, model, design, rows, &mut res);
     } else {
@@ -178,9 +228,7 @@ fn evaluate_batched(
             design.point(i, &mut u);
             res.block.push(design.block(i));
             let m = study.point(&u, &mut x);
-            for (col, v) in res.params.iter_mut().zip(&x) {
-                col.push(*v);
-            }
+            res.push_params(&x);
             if m.is_ok() {
                 xs.extend_from_slice(&x);
             }
@@ -238,9 +286,7 @@ fn evaluate_rows(
                     .evaluate_trajectory(&x, times, &mut y, &mut records)
                     .map_err(|e| (e.status(), e.to_string()))
             });
-        for (col, v) in res.params.iter_mut().zip(&x) {
-            col.push(*v);
-        }
+        res.push_params(&x);
         let ok = outcome.is_ok();
         push_outcome(study, res, outcome.map(|()| y.as_slice()));
         if ok {
@@ -339,15 +385,40 @@ pub struct Summary {
     pub wall: Duration,
 }
 
+/// Where committed chunks go next: the final files, streamed in plan order while the run
+/// goes on (implemented by `output::Assembly`).
+pub trait ChunkSink: Sync {
+    /// Take a committed chunk. Called once for every chunk the run evaluates, from any
+    /// worker; the chunks arrive in about plan order (the runner hands them out in order),
+    /// and a sink may block a worker whose chunk is far ahead of the next one it needs
+    /// (bounded memory).
+    fn accept(&self, chunk: ChunkResult) -> std::io::Result<()>;
+}
+
+/// A sink that drops every chunk (a shard, whose chunks are its result).
+pub struct Discard;
+impl ChunkSink for Discard {
+    fn accept(&self, _chunk: ChunkResult) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
 /// Evaluate every chunk of `plan` not yet committed in `store`, in parallel on the current
-/// rayon pool. Failed samples are rows with a status, never an error; an error here is an
-/// I/O failure of the store.
+/// rayon pool, committing each to `store` and then handing it to `sink`. Failed samples
+/// are rows with a status, never an error; an error here is an I/O failure of the store
+/// or the sink, and stops every worker.
+///
+/// The workers take chunk indices from one counter in plan order (not rayon's splitting
+/// of the range, which would start the second worker half-way through the plan), so the
+/// chunks complete in about plan order and the sink can stream them with a few chunks
+/// buffered. The rows do not depend on the order either way.
 pub fn run(
     study: &Study,
     model: &dyn Model,
     design: &dyn Design,
     plan: &Plan,
     store: &dyn ChunkStore,
+    sink: &dyn ChunkSink,
     observer: &dyn Observer,
 ) -> std::io::Result<Summary> {
     let started = Instant::now();
@@ -360,21 +431,45 @@ pub fn run(
     observer.start(plan.rows(), resumed);
     let failed = AtomicU64::new(0);
     let evaluated = AtomicU64::new(0);
-    // The chunk indices are iterated lazily: a plan may have many more than fit in memory.
-    plan.chunks
-        .clone()
-        .into_par_iter()
-        .filter(|c| !done.contains(c))
-        .try_for_each(|c| -> std::io::Result<()> {
+    // The chunk indices are handed out lazily: a plan may have many more than fit in memory.
+    let next = AtomicU64::new(plan.chunks.start);
+    let stop = AtomicBool::new(false);
+    let error: Mutex<Option<std::io::Error>> = Mutex::new(None);
+    let work = || {
+        while !stop.load(Ordering::Relaxed) {
+            let c = next.fetch_add(1, Ordering::Relaxed);
+            if c >= plan.chunks.end {
+                break;
+            }
+            if done.contains(&c) {
+                continue;
+            }
             let rows = plan.rows_of(c);
             let n = rows.end - rows.start;
             let res = evaluate_chunk(study, model, design, c, rows);
-            failed.fetch_add(res.failures(), Ordering::Relaxed);
-            store.commit(&res)?;
+            let fails = res.failures();
+            let r = store.commit(&res).and_then(|()| sink.accept(res));
+            if let Err(e) = r {
+                stop.store(true, Ordering::Relaxed);
+                error
+                    .lock()
+                    .unwrap_or_else(|p| p.into_inner())
+                    .get_or_insert(e);
+                break;
+            }
+            failed.fetch_add(fails, Ordering::Relaxed);
             evaluated.fetch_add(n, Ordering::Relaxed);
             observer.advance(n);
-            Ok(())
-        })?;
+        }
+    };
+    rayon::scope(|s| {
+        for _ in 0..rayon::current_num_threads() {
+            s.spawn(|_| work());
+        }
+    });
+    if let Some(e) = error.into_inner().unwrap_or_else(|p| p.into_inner()) {
+        return Err(e);
+    }
     observer.finish();
     Ok(Summary {
         evaluated: evaluated.into_inner(),
@@ -442,26 +537,14 @@ pub fn sample_chunk(
     rows: Range<u64>,
 ) -> ChunkResult {
     let np = study.registry.len();
-    let len = (rows.end - rows.start) as usize;
-    let mut res = ChunkResult {
-        index,
-        rows: rows.clone(),
-        block: Vec::with_capacity(len),
-        params: vec![Vec::with_capacity(len); np],
-        outputs: Vec::new(),
-        status: Vec::with_capacity(len),
-        reason: Vec::with_capacity(len),
-        trajectory: Trajectory::default(),
-    };
+    let mut res = ChunkResult::empty(index, rows.clone(), (0..np).collect(), 0);
     let mut u = vec![0.0; design.dim()];
     let mut x = vec![0.0; np];
     for i in rows {
         design.point(i, &mut u);
         res.block.push(design.block(i));
         let r = study.point(&u, &mut x);
-        for (col, v) in res.params.iter_mut().zip(&x) {
-            col.push(*v);
-        }
+        res.push_params(&x);
         match r {
             Ok(()) => {
                 res.status.push(STATUS_OK);

@@ -142,6 +142,21 @@ impl Study {
         Ok(())
     }
 
+    /// The parameters that can differ from their base value in a row, ascending registry
+    /// indices: the varied inputs and the derived parameters. The checkpoints store only
+    /// these; every other parameter is its base value in every row.
+    pub fn varying(&self) -> Vec<usize> {
+        let mut v: Vec<usize> = self
+            .inputs
+            .iter()
+            .map(|i| i.param)
+            .chain(self.derived.iter().map(|d| d.param))
+            .collect();
+        v.sort_unstable();
+        v.dedup();
+        v
+    }
+
     /// The study's base point: the base values with the derived parameters evaluated on
     /// them (loading checked that they evaluate there). The local analysis runs here.
     pub fn base_point(&self) -> Vec<f64> {

@@ -1,0 +1,893 @@
+//! Streamed assembly of a run's final files (`samples.parquet`, `trajectories.parquet`):
+//! the chunks go into the files in plan order while the run goes on, from memory as the
+//! workers finish them, or from their checkpoint files for the chunks an earlier run (or
+//! a shard) committed. One pass, no read-back of fresh chunks, memory bounded by a few
+//! chunks and one row group.
+//!
+//! Each column gets the encoding that fits what it holds, chosen from the study, not by
+//! polars' per-column trial (a distinct-count estimate, then a trial dictionary, for
+//! every float column): the parameters the study keeps at their base value are written
+//! as a one-entry dictionary (a few bytes per row group), the labels (`block`, `status`,
+//! `reason`) as dictionaries, `sample` delta-encoded, and the varied inputs and outputs
+//! plain. Nothing is compressed: the plain columns are random doubles (zstd saved 7 % on
+//! them at the cost of a pass over every byte), and the others are already a few bytes.
+//! Pages keep their min/max and null-count statistics. Row groups hold `ROW_GROUP` rows,
+//! whatever the chunk size: the files do not depend on the chunking, the thread count or
+//! the shard split.
+
+use super::checkpoint::{self, Expected, chunk_path};
+use super::files::{TempFile, io_at};
+use super::{ROW_GROUP, arrow_schema_pairs};
+use crate::model::Model;
+use crate::runner::analyze::Implausible;
+use crate::runner::{ChunkResult, ChunkSink, Plan, Trajectory, known_status};
+use crate::sampling::designs::{Block, Design};
+use crate::study::Study;
+use polars::prelude::{DataFrame, DataType, PlSmallStr, Schema, SchemaExt};
+use polars_arrow::array::{Array, DictionaryArray, PrimitiveArray, Utf8ViewArray};
+use polars_arrow::datatypes::{ArrowDataType, ArrowSchema, IntegerType};
+use polars_arrow::record_batch::RecordBatchT;
+use polars_parquet::write::{
+    CompressionOptions, Encoding, FileWriter, KeyValue, StatisticsOptions, Version, WriteOptions,
+    row_group_iter,
+};
+use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::io;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+
+/// One Parquet file written row group by row group through polars' Parquet writer, with
+/// the encoding of every column chosen per row group by the caller.
+pub(crate) struct TableWriter {
+    file: FileWriter<TempFile>,
+    schema: Arc<ArrowSchema>,
+    options: WriteOptions,
+    kv: Option<Vec<KeyValue>>,
+    path: PathBuf,
+}
+
+impl TableWriter {
+    /// A writer of `columns` (name and polars type, in order) into a temporary file for
+    /// `path`. `metadata`: the key-value metadata (with the `ARROW:schema` entry carrying
+    /// it, see `arrow_schema_pairs`), or `None` for polars' own schema entry only.
+    /// `checkpoint`: a chunk file, hashed as it is written (`TempFile::create`) for its
+    /// commit record and without column statistics (nothing reads a chunk's; the final
+    /// files keep min/max and null counts per page).
+    pub(crate) fn create(
+        path: &Path,
+        columns: &[(String, DataType)],
+        metadata: Option<Vec<(String, String)>>,
+        checkpoint: bool,
+    ) -> io::Result<Self> {
+        let schema = Schema::from_iter(
+            columns
+                .iter()
+                .map(|(n, t)| (PlSmallStr::from(n.as_str()), t.clone())),
+        );
+        let kv = match metadata {
+            Some(md) => Some(
+                arrow_schema_pairs(&schema, md)?
+                    .into_iter()
+                    .map(|(key, value)| KeyValue {
+                        key,
+                        value: Some(value),
+                    })
+                    .collect(),
+            ),
+            None => None,
+        };
+        let arrow = schema.to_arrow(polars::prelude::CompatLevel::newest());
+        let options = WriteOptions {
+            statistics: if checkpoint {
+                StatisticsOptions::empty()
+            } else {
+                StatisticsOptions::default()
+            },
+            version: Version::V1,
+            compression: CompressionOptions::Uncompressed,
+            data_page_size: None,
+        };
+        let tmp = if checkpoint {
+            TempFile::create(path)?
+        } else {
+            TempFile::create_unhashed(path)?
+        };
+        let file = FileWriter::try_new(tmp, arrow.clone(), options)
+            .map_err(|e| io_at("write", path, e))?;
+        Ok(TableWriter {
+            file,
+            schema: Arc::new(arrow),
+            options,
+            kv,
+            path: path.to_path_buf(),
+        })
+    }
+
+    /// Write one row group of `rows` rows: one array and one encoding per column.
+    pub(crate) fn write(
+        &mut self,
+        rows: usize,
+        (arrays, encodings): (Vec<Box<dyn Array>>, Vec<Vec<Encoding>>),
+    ) -> io::Result<()> {
+        let batch =
+            RecordBatchT::try_new(rows, self.schema.clone(), arrays).map_err(|e| self.error(e))?;
+        let fields = self.file.parquet_schema().fields().to_vec();
+        let rg = row_group_iter(batch, encodings.into(), fields, self.options);
+        let r = self.file.write(rows as u64, rg);
+        r.map_err(|e| self.error(e))
+    }
+
+    fn error(&self, e: impl std::fmt::Display) -> io::Error {
+        io_at("write", &self.path, e)
+    }
+
+    /// Write the footer; the temporary file, to be fsynced and renamed by the caller.
+    pub(crate) fn end(mut self) -> io::Result<TempFile> {
+        let kv = self.kv.take();
+        if let Err(e) = self.file.end(kv) {
+            return Err(self.error(e));
+        }
+        Ok(self.file.into_inner())
+    }
+
+    /// `end`, then fsync and rename into place.
+    fn commit(self) -> io::Result<()> {
+        self.end()?.commit().map(|_| ())
+    }
+}
+
+/// A dictionary array of `keys` into `values` (nulls where a key is `None`).
+fn dict_str(keys: Vec<Option<u32>>, values: &[&str]) -> Box<dyn Array> {
+    let keys = PrimitiveArray::<u32>::from(keys);
+    let values = Utf8ViewArray::from_slice_values(values).boxed();
+    let dtype = ArrowDataType::Dictionary(
+        IntegerType::UInt32,
+        Box::new(ArrowDataType::Utf8View),
+        false,
+    );
+    DictionaryArray::<u32>::try_new(dtype, keys, values)
+        .expect("keys index the values")
+        .boxed()
+}
+
+fn dict_f64(keys: Vec<u32>, values: Vec<f64>) -> Box<dyn Array> {
+    let keys = PrimitiveArray::<u32>::from_vec(keys);
+    let values = PrimitiveArray::<f64>::from_vec(values).boxed();
+    let dtype =
+        ArrowDataType::Dictionary(IntegerType::UInt32, Box::new(ArrowDataType::Float64), false);
+    DictionaryArray::<u32>::try_new(dtype, keys, values)
+        .expect("keys index the values")
+        .boxed()
+}
+
+/// Labels to dictionary keys, first seen first.
+#[derive(Default)]
+struct Labels {
+    index: HashMap<String, u32>,
+    values: Vec<String>,
+}
+
+impl Labels {
+    fn key(&mut self, s: &str) -> u32 {
+        if let Some(&k) = self.index.get(s) {
+            return k;
+        }
+        let k = self.values.len() as u32;
+        self.values.push(s.to_string());
+        self.index.insert(s.to_string(), k);
+        k
+    }
+
+    fn array(&self, keys: Vec<Option<u32>>) -> Box<dyn Array> {
+        let v: Vec<&str> = self.values.iter().map(String::as_str).collect();
+        dict_str(keys, &v)
+    }
+}
+
+/// The arrays and encodings of one row group, column by column.
+#[derive(Default)]
+pub(crate) struct Columns {
+    arrays: Vec<Box<dyn Array>>,
+    encodings: Vec<Vec<Encoding>>,
+}
+
+impl Columns {
+    fn push(&mut self, a: Box<dyn Array>, e: Encoding) {
+        self.arrays.push(a);
+        self.encodings.push(vec![e]);
+    }
+
+    /// Consecutive sample ids, delta-encoded (a few bytes per page).
+    fn ids(&mut self, ids: Vec<u64>) {
+        self.push(
+            PrimitiveArray::<u64>::from_vec(ids).boxed(),
+            Encoding::DeltaBinaryPacked,
+        );
+    }
+
+    /// A column of one value: a one-entry dictionary.
+    fn constant(&mut self, v: f64, n: usize) {
+        self.push(dict_f64(vec![0; n], vec![v]), Encoding::RleDictionary);
+    }
+
+    /// Doubles: plain, or a one-entry dictionary when every value is the same (an output
+    /// the varied inputs do not move; found at the first differing value otherwise).
+    fn f64s(&mut self, v: &[f64]) {
+        match v.first() {
+            Some(&f) if v.iter().all(|x| x.to_bits() == f.to_bits()) => self.constant(f, v.len()),
+            _ => self.push(
+                PrimitiveArray::<f64>::from_slice(v).boxed(),
+                Encoding::Plain,
+            ),
+        }
+    }
+
+    /// Doubles with nulls (failed rows).
+    fn opt_f64s(&mut self, v: &[Option<f64>]) {
+        match v.first() {
+            Some(&Some(f)) if v.iter().all(|x| x.map(f64::to_bits) == Some(f.to_bits())) => {
+                self.constant(f, v.len())
+            }
+            _ => self.push(
+                PrimitiveArray::<f64>::from_trusted_len_iter(v.iter().copied()).boxed(),
+                Encoding::Plain,
+            ),
+        }
+    }
+
+    fn labels<'s>(&mut self, v: impl Iterator<Item = Option<&'s str>>) {
+        let mut l = Labels::default();
+        let keys = v.map(|s| s.map(|s| l.key(s))).collect();
+        self.push(l.array(keys), Encoding::RleDictionary);
+    }
+
+    pub(crate) fn finish(self) -> (Vec<Box<dyn Array>>, Vec<Vec<Encoding>>) {
+        (self.arrays, self.encodings)
+    }
+}
+
+/// Rows of a samples table, borrowed: sample ids from `first` on.
+pub(crate) struct SampleRows<'a> {
+    pub first: u64,
+    pub block: &'a [Block],
+    /// The study's varying parameters (`Study::varying`), one column each.
+    pub params: Vec<&'a [f64]>,
+    pub outputs: Vec<&'a [Option<f64>]>,
+    pub status: &'a [&'static str],
+    pub reason: &'a [Option<String>],
+}
+
+impl<'a> SampleRows<'a> {
+    pub(crate) fn of(ch: &'a ChunkResult) -> Self {
+        SampleRows {
+            first: ch.rows.start,
+            block: &ch.block,
+            params: ch.params.iter().map(Vec::as_slice).collect(),
+            outputs: ch.outputs.iter().map(Vec::as_slice).collect(),
+            status: &ch.status,
+            reason: &ch.reason,
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.status.len()
+    }
+}
+
+/// The columns of a samples table: `sample`, `block`, the parameters (every one in the
+/// final file, the varying ones in a chunk file), the kept outputs, `status`, `reason`.
+pub(crate) struct SamplesTable<'a> {
+    study: &'a Study,
+    varying: Vec<usize>,
+    /// Every parameter (the final file), or only the varying ones (a chunk file).
+    all_params: bool,
+    pub(crate) columns: Vec<(String, DataType)>,
+}
+
+impl<'a> SamplesTable<'a> {
+    pub(crate) fn new(study: &'a Study, model: &dyn Model, all_params: bool) -> Self {
+        let varying = study.varying();
+        let mut columns: Vec<(String, DataType)> = vec![
+            ("sample".into(), DataType::UInt64),
+            ("block".into(), DataType::String),
+        ];
+        for (p, spec) in study.registry.specs.iter().enumerate() {
+            if all_params || varying.contains(&p) {
+                columns.push((spec.column(), DataType::Float64));
+            }
+        }
+        for &k in &study.outputs {
+            columns.push((model.outputs()[k].column(), DataType::Float64));
+        }
+        columns.push(("status".into(), DataType::String));
+        columns.push(("reason".into(), DataType::String));
+        SamplesTable {
+            study,
+            varying,
+            all_params,
+            columns,
+        }
+    }
+
+    pub(crate) fn arrays(&self, rows: &SampleRows) -> Columns {
+        let n = rows.len();
+        let mut c = Columns::default();
+        c.ids((rows.first..rows.first + n as u64).collect());
+        // Block labels: formatted once per distinct block, not once per row.
+        let mut keys: HashMap<Block, u32> = HashMap::new();
+        let mut names: Vec<String> = Vec::new();
+        let block = rows
+            .block
+            .iter()
+            .map(|b| {
+                Some(*keys.entry(*b).or_insert_with(|| {
+                    names.push(b.label());
+                    names.len() as u32 - 1
+                }))
+            })
+            .collect();
+        let names: Vec<&str> = names.iter().map(String::as_str).collect();
+        c.push(dict_str(block, &names), Encoding::RleDictionary);
+        let mut varied = rows.params.iter();
+        for (q, &base) in self.study.base.values.iter().enumerate() {
+            if self.varying.contains(&q) {
+                c.f64s(varied.next().expect("one column per varying parameter"));
+            } else if self.all_params {
+                c.constant(base, n);
+            }
+        }
+        for col in &rows.outputs {
+            c.opt_f64s(col);
+        }
+        c.labels(rows.status.iter().map(|s| Some(*s)));
+        c.labels(rows.reason.iter().map(|r| r.as_deref()));
+        c
+    }
+}
+
+/// The columns of a trajectory table: `sample`, `t_s` and the study's trajectory columns.
+pub(crate) fn trajectory_columns(study: &Study, model: &dyn Model) -> Vec<(String, DataType)> {
+    let specs = model.trajectory_columns();
+    let mut cols: Vec<(String, DataType)> = vec![
+        ("sample".into(), DataType::UInt64),
+        ("t_s".into(), DataType::Float64),
+    ];
+    for j in crate::runner::trajectory_columns(study, model) {
+        cols.push((specs[j].column(), DataType::Float64));
+    }
+    cols
+}
+
+/// The arrays of trajectory records: the record times as a dictionary of the study's
+/// times (by position), the states plain.
+pub(crate) fn trajectory_arrays(
+    times: &[f64],
+    sample: &[u64],
+    t: &[f64],
+    values: &[Vec<f64>],
+) -> Columns {
+    let mut c = Columns::default();
+    c.push(
+        PrimitiveArray::<u64>::from_slice(sample).boxed(),
+        Encoding::DeltaBinaryPacked,
+    );
+    let mut extra: Vec<f64> = Vec::new();
+    let keys: Vec<u32> = t
+        .iter()
+        .map(
+            |t| match times.iter().position(|u| u.to_bits() == t.to_bits()) {
+                Some(k) => k as u32,
+                None => {
+                    extra.push(*t);
+                    (times.len() + extra.len() - 1) as u32
+                }
+            },
+        )
+        .collect();
+    let mut dict = times.to_vec();
+    dict.extend(extra);
+    c.push(dict_f64(keys, dict), Encoding::RleDictionary);
+    for col in values {
+        c.f64s(col);
+    }
+    c
+}
+
+/// Rows waiting for a full row group of `samples.parquet`.
+#[derive(Default)]
+struct PendingSamples {
+    sample: Vec<u64>,
+    block: Vec<Block>,
+    /// The study's varying parameters (`Study::varying`), one column each.
+    params: Vec<Vec<f64>>,
+    outputs: Vec<Vec<Option<f64>>>,
+    status: Vec<&'static str>,
+    reason: Vec<Option<String>>,
+}
+
+impl PendingSamples {
+    fn len(&self) -> usize {
+        self.sample.len()
+    }
+
+    fn push(&mut self, ch: ChunkResult) {
+        self.sample.extend(ch.rows.clone());
+        self.block.extend(ch.block);
+        if self.params.is_empty() {
+            self.params = vec![Vec::new(); ch.params.len()];
+            self.outputs = vec![Vec::new(); ch.outputs.len()];
+        }
+        for (p, c) in self.params.iter_mut().zip(ch.params) {
+            p.extend(c);
+        }
+        for (p, c) in self.outputs.iter_mut().zip(ch.outputs) {
+            p.extend(c);
+        }
+        self.status.extend(ch.status);
+        self.reason.extend(ch.reason);
+    }
+
+    /// Take the first `n` rows.
+    fn take(&mut self, n: usize) -> PendingSamples {
+        fn head<T>(v: &mut Vec<T>, n: usize) -> Vec<T> {
+            let rest = v.split_off(n);
+            std::mem::replace(v, rest)
+        }
+        PendingSamples {
+            sample: head(&mut self.sample, n),
+            block: head(&mut self.block, n),
+            params: self.params.iter_mut().map(|c| head(c, n)).collect(),
+            outputs: self.outputs.iter_mut().map(|c| head(c, n)).collect(),
+            status: head(&mut self.status, n),
+            reason: head(&mut self.reason, n),
+        }
+    }
+}
+
+/// Rows waiting for a full row group of `trajectories.parquet`.
+#[derive(Default)]
+struct PendingTraj {
+    sample: Vec<u64>,
+    t: Vec<f64>,
+    values: Vec<Vec<f64>>,
+}
+
+impl PendingTraj {
+    fn push(&mut self, tr: Trajectory) {
+        self.sample.extend(tr.sample);
+        self.t.extend(tr.t);
+        if self.values.is_empty() {
+            self.values = vec![Vec::new(); tr.values.len()];
+        }
+        for (p, c) in self.values.iter_mut().zip(tr.values) {
+            p.extend(c);
+        }
+    }
+
+    fn take(&mut self, n: usize) -> PendingTraj {
+        fn head<T>(v: &mut Vec<T>, n: usize) -> Vec<T> {
+            let rest = v.split_off(n);
+            std::mem::replace(v, rest)
+        }
+        PendingTraj {
+            sample: head(&mut self.sample, n),
+            t: head(&mut self.t, n),
+            values: self.values.iter_mut().map(|c| head(c, n)).collect(),
+        }
+    }
+}
+
+/// What the assembly counted while it wrote the rows.
+#[derive(Debug, Clone, Default)]
+pub struct Tally {
+    pub rows: u64,
+    pub failed: u64,
+    pub valid: u64,
+    /// Per kept output, the rows the model calls physically impossible.
+    pub implausible: Vec<Implausible>,
+}
+
+impl Tally {
+    /// Add another chunk's counts (in any order: the first row is the smallest).
+    fn add(&mut self, other: Tally) {
+        self.rows += other.rows;
+        self.failed += other.failed;
+        self.valid += other.valid;
+        for i in other.implausible {
+            match self.implausible.iter_mut().find(|a| a.output == i.output) {
+                Some(a) => {
+                    a.rows += i.rows;
+                    a.first_row = a.first_row.min(i.first_row);
+                }
+                None => self.implausible.push(i),
+            }
+        }
+    }
+}
+
+struct State {
+    next: u64,
+    buffer: BTreeMap<u64, ChunkResult>,
+    samples: Option<TableWriter>,
+    traj: Option<TableWriter>,
+    pending: PendingSamples,
+    pending_traj: PendingTraj,
+    /// The first error: every later call reports it.
+    error: Option<String>,
+    tally: Tally,
+}
+
+/// The streamed assembly of one run's (or merge's) final files: a `ChunkSink`.
+pub struct Assembly<'a> {
+    study: &'a Study,
+    model: &'a dyn Model,
+    design: &'a dyn Design,
+    plan: Plan,
+    dirs: Vec<PathBuf>,
+    /// The chunks read from their checkpoint files instead of arriving from the run.
+    from_disk: BTreeSet<u64>,
+    /// How far ahead of the next chunk a worker's chunk may be before it waits.
+    window: u64,
+    varying: Vec<usize>,
+    table: SamplesTable<'a>,
+    state: Mutex<State>,
+    wake: Condvar,
+}
+
+impl<'a> Assembly<'a> {
+    /// Start the assembly of `plan` into `root` (`samples.parquet`, and
+    /// `trajectories.parquet` when the study records trajectories), under temporary
+    /// names until `finish`. `from_disk`: the chunks to read from their checkpoint files
+    /// in `dirs`; every other chunk must arrive through `accept`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn create(
+        study: &'a Study,
+        model: &'a dyn Model,
+        design: &'a dyn Design,
+        plan: &Plan,
+        root: &Path,
+        dirs: Vec<PathBuf>,
+        from_disk: BTreeSet<u64>,
+        threads: usize,
+    ) -> io::Result<Self> {
+        let rows = plan.total_rows;
+        let varying = study.varying();
+        let table = SamplesTable::new(study, model, true);
+        let samples = TableWriter::create(
+            &root.join("samples.parquet"),
+            &table.columns,
+            Some(super::study_metadata_with_text(study, model, rows)),
+            false,
+        )?;
+        let traj = if study.run.trajectory_times.is_empty() {
+            None
+        } else {
+            Some(TableWriter::create(
+                &root.join("trajectories.parquet"),
+                &trajectory_columns(study, model),
+                Some(super::study_metadata(study, model, rows)),
+                false,
+            )?)
+        };
+        Ok(Assembly {
+            study,
+            model,
+            design,
+            plan: plan.clone(),
+            dirs,
+            from_disk,
+            window: 4 * threads.max(1) as u64,
+            varying,
+            table,
+            state: Mutex::new(State {
+                next: plan.chunks.start,
+                buffer: BTreeMap::new(),
+                samples: Some(samples),
+                traj,
+                pending: PendingSamples::default(),
+                pending_traj: PendingTraj::default(),
+                error: None,
+                tally: Tally::default(),
+            }),
+            wake: Condvar::new(),
+        })
+    }
+
+    fn lock(&self) -> MutexGuard<'_, State> {
+        self.state.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// Write every chunk that is next in plan order: buffered, or on disk.
+    fn drain(&self, st: &mut State) -> io::Result<()> {
+        while st.next < self.plan.chunks.end {
+            let c = st.next;
+            let ch = match st.buffer.remove(&c) {
+                Some(ch) => ch,
+                None if self.from_disk.contains(&c) => {
+                    let ch = self.load(c)?;
+                    let t = self.count(&ch);
+                    st.tally.add(t);
+                    ch
+                }
+                None => break,
+            };
+            self.write_chunk(st, ch)?;
+            st.next += 1;
+        }
+        Ok(())
+    }
+
+    fn write_chunk(&self, st: &mut State, mut ch: ChunkResult) -> io::Result<()> {
+        let tr = std::mem::take(&mut ch.trajectory);
+        st.pending.push(ch);
+        while st.pending.len() >= ROW_GROUP {
+            let head = st.pending.take(ROW_GROUP);
+            self.write_samples(st, head)?;
+        }
+        if st.traj.is_some() {
+            st.pending_traj.push(tr);
+            while st.pending_traj.sample.len() >= ROW_GROUP {
+                let head = st.pending_traj.take(ROW_GROUP);
+                self.write_traj(st, head)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Count the chunk's failures and the rows the model calls physically impossible
+    /// (before taking the lock for a chunk that arrives from a worker: in parallel).
+    fn count(&self, ch: &ChunkResult) -> Tally {
+        let mut t = Tally {
+            implausible: Vec::new(),
+            rows: ch.len() as u64,
+            ..Tally::default()
+        };
+        let mut found: Vec<Option<Implausible>> = vec![None; self.study.outputs.len()];
+        let mut x = self.study.base.values.clone();
+        for (r, s) in ch.status.iter().enumerate() {
+            if *s != crate::runner::STATUS_OK {
+                t.failed += 1;
+                continue;
+            }
+            t.valid += 1;
+            ch.row_into(r, &self.study.base.values, &mut x);
+            for (o, &k) in self.study.outputs.iter().enumerate() {
+                let Some(y) = ch.outputs[o][r] else { continue };
+                if let Some(reason) = self.model.implausible(&x, k, y) {
+                    let e = found[o].get_or_insert(Implausible {
+                        output: self.model.outputs()[k].key.to_string(),
+                        rows: 0,
+                        of: 0,
+                        first_row: ch.rows.start + r as u64,
+                        reason,
+                    });
+                    e.rows += 1;
+                }
+            }
+        }
+        t.implausible = found.into_iter().flatten().collect();
+        t
+    }
+
+    fn write_samples(&self, st: &mut State, p: PendingSamples) -> io::Result<()> {
+        let rows = SampleRows {
+            first: p.sample.first().copied().unwrap_or(0),
+            block: &p.block,
+            params: p.params.iter().map(Vec::as_slice).collect(),
+            outputs: p.outputs.iter().map(Vec::as_slice).collect(),
+            status: &p.status,
+            reason: &p.reason,
+        };
+        let cols = self.table.arrays(&rows).finish();
+        let w = st
+            .samples
+            .as_mut()
+            .expect("samples writer open until finish");
+        w.write(rows.len(), cols)
+    }
+
+    fn write_traj(&self, st: &mut State, p: PendingTraj) -> io::Result<()> {
+        let times = &self.study.run.trajectory_times;
+        let cols = trajectory_arrays(times, &p.sample, &p.t, &p.values).finish();
+        let w = st
+            .traj
+            .as_mut()
+            .expect("trajectory writer open until finish");
+        w.write(p.sample.len(), cols)
+    }
+
+    /// Read chunk `c` from its checkpoint files (verified against its commit record).
+    fn load(&self, c: u64) -> io::Result<ChunkResult> {
+        let traj = !self.study.run.trajectory_times.is_empty();
+        let dir = self
+            .dirs
+            .iter()
+            .find(|d| chunk_path(d, c).exists())
+            .ok_or_else(|| {
+                io::Error::new(
+                    io::ErrorKind::NotFound,
+                    format!(
+                        "chunk {c} is missing from {}",
+                        self.dirs
+                            .iter()
+                            .map(|d| d.display().to_string())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                )
+            })?;
+        let want = Expected {
+            rows: self.plan.rows_of(c),
+            chunk_size: self.plan.chunk,
+            study_hash: &self.study.hash,
+            traj,
+        };
+        let damaged = |why: String| {
+            io::Error::new(
+                io::ErrorKind::InvalidData,
+                format!(
+                    "chunk {c} ({}) is damaged: {why}; rerun the same command: it moves the damaged chunk aside and recomputes it",
+                    chunk_path(dir, c).display()
+                ),
+            )
+        };
+        let v = checkpoint::verify(dir, c, &want).map_err(damaged)?;
+        let mut ch = self.chunk_of_frame(c, &v.samples).map_err(damaged)?;
+        if let Some(t) = &v.trajectories {
+            ch.trajectory = self.trajectory_of_frame(t).map_err(damaged)?;
+        }
+        Ok(ch)
+    }
+
+    fn chunk_of_frame(&self, c: u64, df: &DataFrame) -> Result<ChunkResult, String> {
+        let rows = self.plan.rows_of(c);
+        let mut ch = ChunkResult::empty(
+            c,
+            rows.clone(),
+            self.varying.clone(),
+            self.study.outputs.len(),
+        );
+        ch.block = rows.clone().map(|i| self.design.block(i)).collect();
+        let f64s = |name: &str| -> Result<Vec<Option<f64>>, String> {
+            let col = df
+                .column(name)
+                .map_err(|_| format!("it has no column `{name}`"))?;
+            let col = col
+                .f64()
+                .map_err(|_| format!("its column `{name}` is not float64"))?;
+            Ok(col.iter().collect())
+        };
+        for (j, &p) in self.varying.iter().enumerate() {
+            let name = self.study.registry.specs[p].column();
+            ch.params[j] = f64s(&name)?
+                .into_iter()
+                .map(|v| v.unwrap_or(f64::NAN))
+                .collect();
+        }
+        for (o, &k) in self.study.outputs.iter().enumerate() {
+            ch.outputs[o] = f64s(&self.model.outputs()[k].column())?;
+        }
+        let strs = |name: &str| -> Result<Vec<Option<String>>, String> {
+            let col = df
+                .column(name)
+                .map_err(|_| format!("it has no column `{name}`"))?;
+            let col = col
+                .str()
+                .map_err(|_| format!("its column `{name}` is not a string column"))?;
+            Ok(col.iter().map(|v| v.map(str::to_string)).collect())
+        };
+        for s in strs("status")? {
+            let s = s.unwrap_or_default();
+            ch.status
+                .push(known_status(&s).ok_or_else(|| format!("it has an unknown status `{s}`"))?);
+        }
+        ch.reason = strs("reason")?;
+        Ok(ch)
+    }
+
+    fn trajectory_of_frame(&self, df: &DataFrame) -> Result<Trajectory, String> {
+        let get = |name: &str| {
+            df.column(name)
+                .map_err(|_| format!("its trajectory file has no column `{name}`"))
+        };
+        let sample = get("sample")?
+            .u64()
+            .map_err(|_| "its trajectory `sample` is not an unsigned integer column")?
+            .iter()
+            .map(|v| v.unwrap_or(0))
+            .collect();
+        let f = |name: &str| -> Result<Vec<f64>, String> {
+            Ok(get(name)?
+                .f64()
+                .map_err(|_| format!("its trajectory column `{name}` is not float64"))?
+                .iter()
+                .map(|v| v.unwrap_or(f64::NAN))
+                .collect())
+        };
+        let specs = self.model.trajectory_columns();
+        let values = crate::runner::trajectory_columns(self.study, self.model)
+            .into_iter()
+            .map(|j| f(&specs[j].column()))
+            .collect::<Result<Vec<_>, String>>()?;
+        Ok(Trajectory {
+            sample,
+            t: f("t_s")?,
+            values,
+        })
+    }
+
+    /// Write the chunks still to come from disk, the last row groups and the footers, and
+    /// rename the files into place. Every chunk of the plan must have been written.
+    pub fn finish(&self) -> io::Result<Tally> {
+        let mut guard = self.lock();
+        let st = &mut *guard;
+        if let Some(e) = &st.error {
+            return Err(io::Error::other(e.clone()));
+        }
+        self.drain(st)?;
+        if st.next < self.plan.chunks.end {
+            return Err(io::Error::other(format!(
+                "the assembly stopped at chunk {} of {}: it never arrived",
+                st.next, self.plan.chunks.end
+            )));
+        }
+        let rest = std::mem::take(&mut st.pending);
+        if rest.len() > 0 {
+            self.write_samples(st, rest)?;
+        }
+        let rest = std::mem::take(&mut st.pending_traj);
+        if st.traj.is_some() && !rest.sample.is_empty() {
+            self.write_traj(st, rest)?;
+        }
+        if let Some(t) = st.traj.take() {
+            t.commit()?;
+        }
+        st.samples
+            .take()
+            .expect("samples writer open until finish")
+            .commit()?;
+        let mut tally = std::mem::take(&mut st.tally);
+        // Implausible rows in the order of the kept outputs.
+        let order = |i: &Implausible| {
+            self.study
+                .outputs
+                .iter()
+                .position(|&k| self.model.outputs()[k].key == i.output)
+        };
+        tally.implausible.sort_by_key(order);
+        for i in &mut tally.implausible {
+            i.of = tally.valid;
+        }
+        Ok(tally)
+    }
+}
+
+impl ChunkSink for Assembly<'_> {
+    fn accept(&self, chunk: ChunkResult) -> io::Result<()> {
+        let c = chunk.index;
+        let counts = self.count(&chunk);
+        let mut st = self.lock();
+        st.tally.add(counts);
+        loop {
+            if let Some(e) = &st.error {
+                return Err(io::Error::other(e.clone()));
+            }
+            if let Err(e) = self.drain(&mut st) {
+                st.error = Some(e.to_string());
+                self.wake.notify_all();
+                return Err(e);
+            }
+            if c <= st.next + self.window {
+                break;
+            }
+            st = self.wake.wait(st).unwrap_or_else(|p| p.into_inner());
+        }
+        st.buffer.insert(c, chunk);
+        let r = self.drain(&mut st);
+        if let Err(e) = &r {
+            st.error = Some(e.to_string());
+        }
+        self.wake.notify_all();
+        r
+    }
+}
