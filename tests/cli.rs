@@ -1672,13 +1672,17 @@ sobol = {{ bootstrap = 200, confidence = 0.95 }}
             .filter(|(tid, _)| *tid != pid && settled(tid) && kept[tid].0 == "grouser")
             .count();
         saw_worker |= numbered(&names, "grouser-") == 1;
-        // The plain-progress heartbeat (stderr is not a terminal here) computes nothing.
-        let beat = threads.iter().filter(|(_, n)| n == "progress").count();
+        // The plain-progress heartbeat (stderr is not a terminal here) and the thread that
+        // fsyncs and renames committed chunks (`commit`) compute nothing.
+        let beat = threads
+            .iter()
+            .filter(|(_, n)| n == "progress" || n == "commit")
+            .count();
         assert!(
             numbered(&names, "grouser-") <= 1
                 && numbered(&names, "polars-") <= 1
                 && unnamed == 0
-                && beat <= 1
+                && beat <= 2
                 && threads.len() - beat <= 5,
             "--threads 1 but these threads run at once: {threads:?}"
         );

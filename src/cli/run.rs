@@ -485,8 +485,14 @@ pub(super) fn finish_outputs(
     let mut res = analyze::GlobalResults::default();
     let mut tabled: Vec<&str> = Vec::new();
     if wants_global && plan.n_chunks > 0 {
-        // The analyses hold every row's inputs and outputs in memory.
-        let cols = (study.registry.len() + study.outputs.len() + 4) as u64;
+        // The analyses hold every row's outputs in memory (and its varied inputs for
+        // Morris, regression, DGSM and PCE), one byte of status.
+        let inputs = if output::global::analyses_need_inputs(study) {
+            study.inputs.len()
+        } else {
+            0
+        };
+        let cols = (inputs + study.outputs.len() + 1) as u64;
         check_memory(rows, cols, "the global analyses").map_err(Fail::runtime)?;
         progress.phase("reading the evaluated rows back");
         let ev = output::global::read_evaluated(&root.join("samples.parquet"), study, model)?;

@@ -207,12 +207,16 @@ impl TempFile {
 
     /// Flush the buffer and fsync; the size and SHA-256 of the bytes written.
     pub fn finish(&mut self) -> io::Result<Written> {
+        let w = self.written()?;
+        self.sync()?;
+        Ok(w)
+    }
+
+    /// Flush the buffer (no fsync); the size and SHA-256 of the bytes written.
+    pub fn written(&mut self) -> io::Result<Written> {
         let f = self.file.as_mut().expect("temp file open until persisted");
         f.flush()
             .map_err(|e| io_kind_at("write", &self.target, e))?;
-        f.get_ref()
-            .sync_all()
-            .map_err(|e| io_kind_at("fsync", &self.target, e))?;
         Ok(Written {
             bytes: self.bytes,
             sha256: self
@@ -221,6 +225,14 @@ impl TempFile {
                 .map(|h| hex(&h.clone().finalize()))
                 .unwrap_or_default(),
         })
+    }
+
+    /// Fsync the bytes written so far (after `written`, which flushes them).
+    pub fn sync(&mut self) -> io::Result<()> {
+        let f = self.file.as_mut().expect("temp file open until persisted");
+        f.get_ref()
+            .sync_all()
+            .map_err(|e| io_kind_at("fsync", &self.target, e))
     }
 
     /// Rename into place (the commit point) and fsync the folder. Call `finish` first (a

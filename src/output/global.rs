@@ -4,7 +4,7 @@
 //! `convergence.parquet`, `rankings.parquet` and `agreement.parquet`; reading a samples file
 //! back into the runner's plain columns (the terminal tables are in `summary`).
 
-use super::{column, pl, read, write_columns};
+use super::{column, pl, write_columns};
 use crate::model::Model;
 use crate::runner::analyze::{Evaluated, GlobalResults, Tidy, VerdictStatus};
 use crate::study::Study;
@@ -17,24 +17,65 @@ fn f64_col(df: &DataFrame, name: &str) -> io::Result<Vec<f64>> {
     Ok(c.iter().map(|v| v.unwrap_or(f64::NAN)).collect())
 }
 
-/// Read the columns the analyses need from a samples file.
+/// Whether the study's analyses need the varied inputs of every row (Morris, regression,
+/// DGSM, PCE); Sobol' indices need only the outputs.
+pub fn analyses_need_inputs(study: &Study) -> bool {
+    let a = &study.analyses;
+    a.morris || a.regression || a.dgsm || a.pce.is_some()
+}
+
+/// Read the columns the analyses need from a samples file, and only those: every kept
+/// output and `status`, and the varied inputs when `analyses_need_inputs` (otherwise
+/// `inputs` is left empty). The other parameters are never read.
 pub fn read_evaluated(path: &Path, study: &Study, model: &dyn Model) -> io::Result<Evaluated> {
-    let df = read(path)?;
-    let inputs = study
-        .inputs
-        .iter()
-        .map(|i| f64_col(&df, &study.registry.specs[i.param].column()))
-        .collect::<io::Result<Vec<_>>>()?;
-    let outputs = study
+    let with_inputs = analyses_need_inputs(study);
+    let input_cols: Vec<String> = if with_inputs {
+        study
+            .inputs
+            .iter()
+            .map(|i| study.registry.specs[i.param].column())
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let output_cols: Vec<String> = study
         .outputs
         .iter()
-        .map(|&k| f64_col(&df, &model.outputs()[k].column()))
-        .collect::<io::Result<Vec<_>>>()?;
-    let st = df.column("status").map_err(pl)?.str().map_err(pl)?;
-    let valid = st
-        .iter()
-        .map(|s| s == Some(crate::runner::STATUS_OK))
+        .map(|&k| model.outputs()[k].column())
         .collect();
+    let mut want: Vec<String> = input_cols.clone();
+    want.extend(output_cols.iter().cloned());
+    want.push("status".into());
+    let open = || {
+        std::fs::File::open(path)
+            .map(ParquetReader::new)
+            .map_err(|e| super::files::io_kind_at("open", path, e))
+    };
+    let rows = open()?
+        .num_rows()
+        .map_err(|e| super::files::io_at("read the Parquet metadata of", path, e))?;
+    // Read a row group's worth at a time: the memory is the columns kept, plus one slice.
+    let mut inputs: Vec<Vec<f64>> = vec![Vec::with_capacity(rows); input_cols.len()];
+    let mut outputs: Vec<Vec<f64>> = vec![Vec::with_capacity(rows); output_cols.len()];
+    let mut valid: Vec<bool> = Vec::with_capacity(rows);
+    let mut start = 0;
+    while start < rows {
+        let len = super::ROW_GROUP.min(rows - start);
+        let df = open()?
+            .with_columns(Some(want.clone()))
+            .with_slice(Some((start, len)))
+            .finish()
+            .map_err(|e| super::files::io_at("read the Parquet file", path, e))?;
+        for (v, c) in inputs.iter_mut().zip(&input_cols) {
+            v.extend(f64_col(&df, c)?);
+        }
+        for (v, c) in outputs.iter_mut().zip(&output_cols) {
+            v.extend(f64_col(&df, c)?);
+        }
+        let st = df.column("status").map_err(pl)?.str().map_err(pl)?;
+        valid.extend(st.iter().map(|s| s == Some(crate::runner::STATUS_OK)));
+        start += len;
+    }
     Ok(Evaluated {
         inputs,
         outputs,

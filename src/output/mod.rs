@@ -454,6 +454,7 @@ pub struct ParquetChunkStore<'a> {
     pub plan: Plan,
     committed: BTreeSet<u64>,
     table: assembly::SamplesTable<'a>,
+    committer: Committer,
 }
 
 impl<'a> ParquetChunkStore<'a> {
@@ -512,6 +513,7 @@ impl<'a> ParquetChunkStore<'a> {
                 plan,
                 committed,
                 table: assembly::SamplesTable::new(study, model, false),
+                committer: Committer::start(4)?,
             },
             damaged,
         ))
@@ -523,6 +525,9 @@ impl ChunkStore for ParquetChunkStore<'_> {
         Ok(self.committed.clone())
     }
 
+    /// Write the chunk's files (hashed as they are written) and hand them to the
+    /// committer thread, which makes them durable and renames them into place
+    /// (`Committer`); the worker goes on computing meanwhile.
     fn commit(&self, ch: &ChunkResult) -> io::Result<()> {
         let name = |p: &Path| {
             p.file_name()
@@ -530,6 +535,16 @@ impl ChunkStore for ParquetChunkStore<'_> {
                 .unwrap_or_default()
         };
         let mut files = Vec::new();
+        let mut temps = Vec::new();
+        let p = chunk_path(&self.dir, ch.index);
+        let mut w = assembly::TableWriter::create(&p, &self.table.columns, None, true)?;
+        w.write(
+            ch.len(),
+            self.table.arrays(&assembly::SampleRows::of(ch)).finish(),
+        )?;
+        let mut tmp = w.end()?;
+        files.push((name(&p), tmp.written()?));
+        temps.push(tmp);
         if !self.study.run.trajectory_times.is_empty() {
             let p = traj_path(&self.dir, ch.index);
             let cols = assembly::trajectory_columns(self.study, self.model);
@@ -541,17 +556,9 @@ impl ChunkStore for ParquetChunkStore<'_> {
                 w.write(tr.len(), arrays.finish())?;
             }
             let mut tmp = w.end()?;
-            files.push((name(&p), tmp.finish()?));
-            tmp.persist_unsynced()?;
+            files.push((name(&p), tmp.written()?));
+            temps.push(tmp);
         }
-        let p = chunk_path(&self.dir, ch.index);
-        let mut w = assembly::TableWriter::create(&p, &self.table.columns, None, true)?;
-        w.write(
-            ch.len(),
-            self.table.arrays(&assembly::SampleRows::of(ch)).finish(),
-        )?;
-        let mut tmp = w.end()?;
-        files.insert(0, (name(&p), tmp.finish()?));
         let record = ChunkRecord {
             chunk: ch.index,
             rows: ch.rows.clone(),
@@ -559,19 +566,133 @@ impl ChunkStore for ParquetChunkStore<'_> {
             study_hash: self.study.hash.clone(),
             files,
         };
-        let mut rec = TempFile::create(&record_path(&self.dir, ch.index))?;
+        self.committer.send(CommitJob {
+            dir: self.dir.clone(),
+            chunk: ch.index,
+            temps,
+            record,
+        })
+    }
+
+    fn flush(&self) -> io::Result<()> {
+        self.committer.finish()
+    }
+}
+
+/// One chunk's files, written and flushed, waiting to be committed.
+struct CommitJob {
+    dir: PathBuf,
+    chunk: u64,
+    /// The chunk file, then its trajectory file (if any).
+    temps: Vec<TempFile>,
+    record: ChunkRecord,
+}
+
+impl CommitJob {
+    /// Fsync the files, rename the trajectory file into place, write and fsync the
+    /// commit record and rename it, rename the chunk file last, then fsync the folder
+    /// once for the renames. A chunk file under its final name has its record (a crash
+    /// of the machine before the folder's fsync may lose either rename: the verification
+    /// on resume then recomputes the chunk).
+    fn commit(self) -> io::Result<()> {
+        let mut temps = self.temps;
+        for t in temps.iter_mut() {
+            t.sync()?;
+        }
+        let chunk = temps.remove(0);
+        for t in temps {
+            t.persist_unsynced()?;
+        }
+        let mut rec = TempFile::create(&record_path(&self.dir, self.chunk))?;
         {
             use std::io::Write as _;
-            rec.write_all(record.to_text().as_bytes())
+            rec.write_all(self.record.to_text().as_bytes())
                 .map_err(|e| io_kind_at("write", rec.target(), e))?;
         }
         rec.finish()?;
         rec.persist_unsynced()?;
-        tmp.persist_unsynced()?;
-        // One fsync of the folder for the two or three renames: the files' bytes were
-        // fsynced before them, the renames are durable after it.
+        chunk.persist_unsynced()?;
         files::sync_dir(&self.dir);
         Ok(())
+    }
+}
+
+/// The thread (`commit`) that makes chunk files durable while the workers go on: the
+/// fsyncs of a chunk's files, record and folder (about 2 ms of waiting per chunk here)
+/// no longer stall the evaluation. It computes nothing; a queue of a few chunks bounds
+/// the memory, and the first error stops the run (`send` and `finish` return it).
+struct Committer {
+    queue: std::sync::Mutex<Option<std::sync::mpsc::SyncSender<CommitJob>>>,
+    thread: std::sync::Mutex<Option<std::thread::JoinHandle<()>>>,
+    error: std::sync::Arc<std::sync::Mutex<Option<(io::ErrorKind, String)>>>,
+}
+
+impl Committer {
+    fn start(depth: usize) -> io::Result<Committer> {
+        let (tx, rx) = std::sync::mpsc::sync_channel::<CommitJob>(depth);
+        let error: std::sync::Arc<std::sync::Mutex<Option<(io::ErrorKind, String)>>> =
+            Default::default();
+        let err = error.clone();
+        let thread = std::thread::Builder::new()
+            .name("commit".into())
+            .spawn(move || {
+                for job in rx {
+                    let failed = err.lock().unwrap_or_else(|p| p.into_inner()).is_some();
+                    // After an error the rest are dropped (their temporary files removed).
+                    if failed {
+                        continue;
+                    }
+                    if let Err(e) = job.commit() {
+                        *err.lock().unwrap_or_else(|p| p.into_inner()) =
+                            Some((e.kind(), e.to_string()));
+                    }
+                }
+            })
+            .map_err(|e| io::Error::other(format!("cannot start the commit thread: {e}")))?;
+        Ok(Committer {
+            queue: std::sync::Mutex::new(Some(tx)),
+            thread: std::sync::Mutex::new(Some(thread)),
+            error,
+        })
+    }
+
+    fn failure(&self) -> Option<io::Error> {
+        self.error
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .as_ref()
+            .map(|(k, m)| io::Error::new(*k, m.clone()))
+    }
+
+    fn send(&self, job: CommitJob) -> io::Result<()> {
+        if let Some(e) = self.failure() {
+            return Err(e);
+        }
+        let tx = self.queue.lock().unwrap_or_else(|p| p.into_inner()).clone();
+        match tx {
+            Some(tx) if tx.send(job).is_ok() => Ok(()),
+            _ => Err(self
+                .failure()
+                .unwrap_or_else(|| io::Error::other("the commit thread has stopped"))),
+        }
+    }
+
+    /// Wait until every chunk handed over is committed; the first error, if any.
+    fn finish(&self) -> io::Result<()> {
+        drop(self.queue.lock().unwrap_or_else(|p| p.into_inner()).take());
+        if let Some(t) = self.thread.lock().unwrap_or_else(|p| p.into_inner()).take() {
+            let _ = t.join();
+        }
+        match self.failure() {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+}
+
+impl Drop for Committer {
+    fn drop(&mut self) {
+        let _ = self.finish();
     }
 }
 

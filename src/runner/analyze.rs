@@ -436,47 +436,6 @@ pub struct Implausible {
     pub reason: &'static str,
 }
 
-/// Count, per kept output, the evaluated rows whose value the model calls physically
-/// impossible. The rows stay in the results; this only says so.
-pub fn implausible(
-    study: &Study,
-    model: &dyn Model,
-    output_names: &[String],
-    ev: &Evaluated,
-) -> Vec<Implausible> {
-    let mut found: Vec<Option<Implausible>> = vec![None; study.outputs.len()];
-    let base = study.base_point();
-    let mut x = base.clone();
-    let of = ev.valid.iter().filter(|&&v| v).count() as u64;
-    for r in 0..ev.valid.len() {
-        if !ev.valid[r] {
-            continue;
-        }
-        x.copy_from_slice(&base);
-        for (inp, col) in study.inputs.iter().zip(&ev.inputs) {
-            x[inp.param] = col[r];
-        }
-        for d in &study.derived {
-            if let Ok(v) = d.eval(study.registry, &x) {
-                x[d.param] = v;
-            }
-        }
-        for (o, &k) in study.outputs.iter().enumerate() {
-            if let Some(reason) = model.implausible(&x, k, ev.outputs[o][r]) {
-                let e = found[o].get_or_insert(Implausible {
-                    output: output_names[o].clone(),
-                    rows: 0,
-                    of,
-                    first_row: r as u64,
-                    reason,
-                });
-                e.rows += 1;
-            }
-        }
-    }
-    found.into_iter().flatten().collect()
-}
-
 /// One ranking entry.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Ranking {
@@ -908,7 +867,14 @@ pub fn analyze(
         }
     }
 
-    let rows = random_rows(study, n_rows);
+    // The independent random rows, for the measures that regress on the inputs (none
+    // are held otherwise: `read_evaluated` reads the inputs only for them).
+    let a = &study.analyses;
+    let rows = if a.regression || a.dgsm || a.pce.is_some() {
+        random_rows(study, n_rows)
+    } else {
+        Vec::new()
+    };
     let used: Vec<usize> = rows.iter().copied().filter(|&i| ev.valid[i]).collect();
     let xmat: Vec<f64> = used
         .iter()

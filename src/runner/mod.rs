@@ -306,8 +306,12 @@ fn evaluate_rows(
 pub trait ChunkStore: Sync {
     /// Indices of chunks already committed.
     fn committed(&self) -> std::io::Result<BTreeSet<u64>>;
-    /// Commit one chunk atomically.
+    /// Commit one chunk atomically (or hand it to a thread that will: `flush` waits).
     fn commit(&self, chunk: &ChunkResult) -> std::io::Result<()>;
+    /// Wait until every chunk handed to `commit` is committed.
+    fn flush(&self) -> std::io::Result<()> {
+        Ok(())
+    }
 }
 
 /// Progress reports (the binary draws them; tests ignore them).
@@ -467,9 +471,11 @@ pub fn run(
             s.spawn(|_| work());
         }
     });
+    let flushed = store.flush();
     if let Some(e) = error.into_inner().unwrap_or_else(|p| p.into_inner()) {
         return Err(e);
     }
+    flushed?;
     observer.finish();
     Ok(Summary {
         evaluated: evaluated.into_inner(),
