@@ -9,8 +9,8 @@
 #  2. `grouser run` on a Monte Carlo study of BENCH_ROWS rows (default 2,000,000) of the
 #     same model and the same varied inputs (s ~ U[0.05, 0.3], theta_en ~ U[0.07, 0.11],
 #     the rest at the paper's reference point), with --threads 1 and --threads 2, best of
-#     BENCH_REPEATS (default 3) runs each, throughput from run.log (rows / wall time,
-#     Parquet writing included);
+#     BENCH_REPEATS (default 3) runs each, throughput = rows / wall time of the whole
+#     process (checkpoints and samples.parquet included);
 #  3. the same with the 10 varied inputs and the derived mass of studies/reference.toml
 #     (best-supported preset, 4 wheels), --threads 1 and 2;
 #  4. the paper's own problem as one study: all 22 parameters varied (about +-10 %),
@@ -159,20 +159,23 @@ sobol = { bootstrap = 100, confidence = 0.95 }
 EOF
 }
 
-rate_of() { # $1 = out dir -> rows/s from run.log
-  sed -n 's/.*rate_per_s=\([0-9.]*\).*/\1/p' "$1/run.log" | tail -n 1
-}
 wall_of() {
   sed -n 's/.*wall_s=\([0-9.]*\).*/\1/p' "$1/run.log" | tail -n 1
 }
 
 bench_study() { # $1 = label, $2 = study file, $3 = threads -> prints best rate
-  local best=0 r i
+  # rows / wall time of the whole process: design, model, checkpoints, samples.parquet
+  # (run.log's eval_rate_per_s covers the evaluation phase only, whose extent changed
+  # when the assembly moved into it).
+  local best=0 r i start end rows
   for ((i = 1; i <= REPEATS; i++)); do
     rm -rf "$TMP/out"
+    start=$(date +%s.%N)
     "$GROUSER" run "$2" --out "$TMP/out" --threads "$3" >/dev/null 2>"$TMP/stderr" ||
       { cat "$TMP/stderr" >&2; exit 1; }
-    r=$(rate_of "$TMP/out")
+    end=$(date +%s.%N)
+    rows=$(sed -n 's/.*evaluated=\([0-9]*\).*/\1/p' "$TMP/out/run.log" | tail -n 1)
+    r=$(awk -v n="$rows" -v a="$start" -v b="$end" 'BEGIN { printf "%.0f", n / (b - a) }')
     best=$(awk -v a="$best" -v b="$r" 'BEGIN { print (b > a ? b : a) }')
   done
   echo "$best"
@@ -189,7 +192,7 @@ for spec in "mc2:2 varied inputs, literal" "mc10:reference.toml inputs, best-sup
   r1=$(bench_study "$name" "$TMP/$name.toml" 1)
   r2=$(bench_study "$name" "$TMP/$name.toml" 2)
   speedup=$(awk -v a="$r1" -v b="$r2" 'BEGIN { printf "%.2f", b / a }')
-  echo "runner_$name: rows=$ROWS ($desc) threads1=${r1}/s threads2=${r2}/s speedup_2v1=$speedup (best of $REPEATS, Parquet included)"
+  echo "runner_$name: rows=$ROWS ($desc) threads1=${r1}/s threads2=${r2}/s speedup_2v1=$speedup (best of $REPEATS, whole process wall, Parquet included)"
 done
 
 best_wall=1e9
@@ -201,7 +204,7 @@ for ((i = 1; i <= REPEATS; i++)); do
   end=$(date +%s.%N)
   w=$(awk -v a="$start" -v b="$end" 'BEGIN { printf "%.3f", b - a }')
   best_wall=$(awk -v a="$best_wall" -v b="$w" 'BEGIN { print (b < a ? b : a) }')
-  echo "paper_problem_run_$i: total_wall_s=$w evaluation_wall_s=$(wall_of "$TMP/out") rows=$(sed -n 's/.*evaluated=\([0-9]*\).*/\1/p' "$TMP/out/run.log")"
+  echo "paper_problem_run_$i: total_wall_s=$w run_log_wall_s=$(wall_of "$TMP/out") rows=$(sed -n 's/.*evaluated=\([0-9]*\).*/\1/p' "$TMP/out/run.log")"
 done
 echo "paper_problem: best total wall $best_wall s for grouser run (22 params, Saltelli N=4096 + S2 = 188416 runs, Sobol' of p with 100 resamples, 2 threads; target 0.5 s)"
 ls "$TMP/out" | tr '\n' ' ' | sed 's/^/paper_problem_files: /'

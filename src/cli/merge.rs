@@ -248,7 +248,7 @@ pub(super) fn cmd_merge(out: &Path, dirs: &[PathBuf]) -> Result<u8, Fail> {
             out,
             chunk_dirs,
             plan.chunks.clone().collect(),
-            1,
+            rayon::current_num_threads(),
         )?;
         assembly.finish()?
     } else {

@@ -601,18 +601,34 @@ impl<'a> Assembly<'a> {
     fn drain(&self, st: &mut State) -> io::Result<()> {
         while st.next < self.plan.chunks.end {
             let c = st.next;
-            let ch = match st.buffer.remove(&c) {
-                Some(ch) => ch,
-                None if self.from_disk.contains(&c) => {
-                    let ch = self.load(c)?;
-                    let t = self.count(&ch);
-                    st.tally.add(t);
-                    ch
-                }
-                None => break,
+            if !st.buffer.contains_key(&c) && self.from_disk.contains(&c) {
+                self.prefetch(st, c)?;
+            }
+            let Some(ch) = st.buffer.remove(&c) else {
+                break;
             };
             self.write_chunk(st, ch)?;
             st.next += 1;
+        }
+        Ok(())
+    }
+
+    /// Read the chunks from `c` on that come from disk (up to `window` of them, in
+    /// parallel on the current rayon pool: each is read, hashed and decoded), count them
+    /// and buffer them.
+    fn prefetch(&self, st: &mut State, c: u64) -> io::Result<()> {
+        use rayon::prelude::*;
+        let end = self.plan.chunks.end.min(c + self.window.max(1));
+        let todo: Vec<u64> = (c..end)
+            .take_while(|k| self.from_disk.contains(k) && !st.buffer.contains_key(k))
+            .collect();
+        let loaded: Vec<ChunkResult> = todo
+            .par_iter()
+            .map(|&k| self.load(k))
+            .collect::<io::Result<_>>()?;
+        for ch in loaded {
+            st.tally.add(self.count(&ch));
+            st.buffer.insert(ch.index, ch);
         }
         Ok(())
     }

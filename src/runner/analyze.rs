@@ -628,6 +628,7 @@ pub fn design_replicates(base: &SaltelliBase, replicates: u32) -> usize {
 /// bootstrap over independent (Monte Carlo) base rows with `bootstrap` resamples (0: no
 /// interval). The end-of-run indices and the time-resolved ones (`runner::timeline`) use
 /// it alike.
+#[allow(clippy::too_many_arguments)]
 pub fn sobol_by_design(
     layout: &sobol::SaltelliLayout,
     y: &[f64],
@@ -636,20 +637,20 @@ pub fn sobol_by_design(
     spec: &SobolSpec,
     bootstrap: usize,
     seed: u64,
+    s2: bool,
 ) -> Result<sobol::SobolResult, crate::analysis::global::error::GsaError> {
-    if reps >= 2 {
-        sobol::sobol_replicated(layout, y, valid, reps, spec.confidence)
-    } else {
-        sobol::sobol(
-            layout,
-            y,
-            valid,
-            &sobol::SobolOptions {
-                bootstrap,
-                confidence: spec.confidence,
-                seed,
-            },
-        )
+    let opts = sobol::SobolOptions {
+        bootstrap,
+        confidence: spec.confidence,
+        seed,
+    };
+    match (reps >= 2, s2) {
+        (true, true) => sobol::sobol_replicated(layout, y, valid, reps, spec.confidence),
+        (true, false) => {
+            sobol::sobol_replicated_first_total(layout, y, valid, reps, spec.confidence)
+        }
+        (false, true) => sobol::sobol(layout, y, valid, &opts),
+        (false, false) => sobol::sobol_first_total(layout, y, valid, &opts),
     }
 }
 
@@ -698,9 +699,10 @@ pub fn analyze(
             second_order: *second_order,
         };
         let reps = design_replicates(base, *replicates);
-        let estimate = |layout: &sobol::SaltelliLayout, y: &[f64], valid: &[bool], boot: usize| {
-            sobol_by_design(layout, y, valid, reps, spec, boot, seed)
-        };
+        let estimate =
+            |layout: &sobol::SaltelliLayout, y: &[f64], valid: &[bool], boot: usize, s2: bool| {
+                sobol_by_design(layout, y, valid, reps, spec, boot, seed, s2)
+            };
         let outputs = if n_rows == layout.n_rows() {
             &ev.outputs[..]
         } else {
@@ -716,7 +718,7 @@ pub fn analyze(
             );
         }
         for (o, y) in outs.iter().zip(outputs) {
-            match estimate(&layout, y, &ev.valid, spec.bootstrap) {
+            match estimate(&layout, y, &ev.valid, spec.bootstrap, true) {
                 Ok(r) => {
                     if r.zero_variance {
                         res.warnings.push(format!("output {o} has zero variance over the design: its Sobol' indices are 0 by definition"));
@@ -768,8 +770,14 @@ pub fn analyze(
                     second_order: *second_order,
                 };
                 let rows = nb * sub.step();
-                if let Ok(r) = estimate(&sub, &y[..rows], &ev.valid[..rows], spec.bootstrap.max(50))
-                {
+                // S1 and ST only: the table holds no S2.
+                if let Ok(r) = estimate(
+                    &sub,
+                    &y[..rows],
+                    &ev.valid[..rows],
+                    spec.bootstrap.max(50),
+                    false,
+                ) {
                     let ok = st_rule(&r.st).0;
                     for (i, p) in names.iter().enumerate() {
                         for (idx, e) in [("S1", &r.s1[i]), ("ST", &r.st[i])] {

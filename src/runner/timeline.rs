@@ -148,6 +148,7 @@ pub fn time_indices(
                 spec,
                 spec.bootstrap.min(1000),
                 study.seed,
+                false, // sobol_t.parquet holds S1 and ST
             ) {
                 Ok(res) if res.zero_variance => {
                     if let Some(f) = flat.iter_mut().find(|f| f.0 == *name) {

@@ -378,9 +378,32 @@ pub fn sobol(
     valid: &[bool],
     opts: &SobolOptions,
 ) -> Result<SobolResult, GsaError> {
+    sobol_with(layout, y, valid, opts, true)
+}
+
+/// [`sobol`] without the second-order indices (`s2` empty), also on a layout with the
+/// `BA_i` rows: S1 and ST (and their intervals) are bit-identical to `sobol`'s, at a
+/// fraction of the cost when `d` is large (the d(d−1)/2 pair sums are the bulk of a pass).
+/// The convergence table's nested estimates use it.
+pub fn sobol_first_total(
+    layout: &SaltelliLayout,
+    y: &[f64],
+    valid: &[bool],
+    opts: &SobolOptions,
+) -> Result<SobolResult, GsaError> {
+    sobol_with(layout, y, valid, opts, false)
+}
+
+fn sobol_with(
+    layout: &SaltelliLayout,
+    y: &[f64],
+    valid: &[bool],
+    opts: &SobolOptions,
+    s2: bool,
+) -> Result<SobolResult, GsaError> {
     check_confidence(opts.confidence)?;
-    let prep = prepare(layout, y, valid)?;
-    let (d, second_order) = (layout.d, layout.second_order);
+    let prep = prepare(layout, y, valid, s2)?;
+    let (d, second_order) = (layout.d, prep.second_order);
     let n_used = prep.n_used;
     let (point, replicates) = if prep.zero_variance {
         (
@@ -448,14 +471,36 @@ pub fn sobol_replicated(
     replicates: usize,
     confidence: f64,
 ) -> Result<SobolResult, GsaError> {
+    sobol_replicated_with(layout, y, valid, replicates, confidence, true)
+}
+
+/// [`sobol_replicated`] without the second-order indices (see [`sobol_first_total`]).
+pub fn sobol_replicated_first_total(
+    layout: &SaltelliLayout,
+    y: &[f64],
+    valid: &[bool],
+    replicates: usize,
+    confidence: f64,
+) -> Result<SobolResult, GsaError> {
+    sobol_replicated_with(layout, y, valid, replicates, confidence, false)
+}
+
+fn sobol_replicated_with(
+    layout: &SaltelliLayout,
+    y: &[f64],
+    valid: &[bool],
+    replicates: usize,
+    confidence: f64,
+    s2: bool,
+) -> Result<SobolResult, GsaError> {
     check_confidence(confidence)?;
     if replicates < 2 {
         return Err(GsaError::InvalidArgument(format!(
             "replicated RQMC intervals need at least 2 replicates, got {replicates}"
         )));
     }
-    let prep = prepare(layout, y, valid)?;
-    let (d, second_order) = (layout.d, layout.second_order);
+    let prep = prepare(layout, y, valid, s2)?;
+    let (d, second_order) = (layout.d, prep.second_order);
     let mut per = vec![0usize; replicates];
     for &j in &prep.used {
         per[j % replicates] += 1;
@@ -535,7 +580,13 @@ struct Prepared {
     zero_variance: bool,
 }
 
-fn prepare(layout: &SaltelliLayout, y: &[f64], valid: &[bool]) -> Result<Prepared, GsaError> {
+/// `s2`: compute the second-order indices (when the layout has the `BA_i` rows).
+fn prepare(
+    layout: &SaltelliLayout,
+    y: &[f64],
+    valid: &[bool],
+    s2: bool,
+) -> Result<Prepared, GsaError> {
     let (d, step) = (layout.d, layout.step());
     if d == 0 || layout.n == 0 {
         return Err(GsaError::InvalidArgument(
@@ -595,7 +646,7 @@ fn prepare(layout: &SaltelliLayout, y: &[f64], valid: &[bool]) -> Result<Prepare
             *v = (*v - output_mean) / output_std;
         }
     }
-    let second_order = layout.second_order;
+    let second_order = layout.second_order && s2;
     let n_pairs = if second_order { d * (d - 1) / 2 } else { 0 };
     Ok(Prepared {
         cols,
@@ -659,7 +710,7 @@ impl Prepared {
         let st = (2 * d..3 * d).map(&mut estimate).collect();
         let mut s2 = Vec::new();
         let mut q = 3 * d;
-        if layout.second_order {
+        if self.second_order {
             for j in 0..d {
                 for k in j + 1..d {
                     s2.push(SecondOrder {
@@ -712,6 +763,47 @@ mod tests {
         let x = layout.design(&a, &b).unwrap();
         let y = eval(&x, 3, testfns::ishigami);
         sobol(&layout, &y, &vec![true; y.len()], opts).unwrap()
+    }
+
+    #[test]
+    fn first_and_total_only_equal_the_full_estimates_bit_for_bit() {
+        let layout = SaltelliLayout {
+            n: 1 << 10,
+            d: 3,
+            second_order: true,
+        };
+        let (a, b) = points::sobol_ab(layout.n, 3, 7, -PI, PI);
+        let x = layout.design(&a, &b).unwrap();
+        let y = eval(&x, 3, testfns::ishigami);
+        let mut valid = vec![true; y.len()];
+        valid[5] = false; // a dropped base row
+        let opts = SobolOptions {
+            bootstrap: 30,
+            confidence: 0.9,
+            seed: 5,
+        };
+        let bits = |e: &[Estimate]| -> Vec<[u64; 3]> {
+            e.iter()
+                .map(|e| [e.value.to_bits(), e.ci_low.to_bits(), e.ci_high.to_bits()])
+                .collect()
+        };
+        for (full, part) in [
+            (
+                sobol(&layout, &y, &valid, &opts).unwrap(),
+                sobol_first_total(&layout, &y, &valid, &opts).unwrap(),
+            ),
+            (
+                sobol_replicated(&layout, &y, &valid, 4, 0.9).unwrap(),
+                sobol_replicated_first_total(&layout, &y, &valid, 4, 0.9).unwrap(),
+            ),
+        ] {
+            assert_eq!(full.s2.len(), 3);
+            assert!(part.s2.is_empty());
+            assert_eq!(bits(&full.s1), bits(&part.s1));
+            assert_eq!(bits(&full.s1_janon), bits(&part.s1_janon));
+            assert_eq!(bits(&full.st), bits(&part.st));
+            assert_eq!((full.n_used, full.n_dropped), (part.n_used, part.n_dropped));
+        }
     }
 
     #[test]
