@@ -879,6 +879,13 @@ impl<'a> Assembly<'a> {
 }
 
 impl ChunkSink for Assembly<'_> {
+    fn abort(&self) {
+        let mut st = self.lock();
+        st.error
+            .get_or_insert_with(|| "the run stopped on an error".to_string());
+        self.wake.notify_all();
+    }
+
     fn accept(&self, chunk: ChunkResult) -> io::Result<()> {
         let c = chunk.index;
         let counts = self.count(&chunk);

@@ -397,6 +397,9 @@ pub trait ChunkSink: Sync {
     /// and a sink may block a worker whose chunk is far ahead of the next one it needs
     /// (bounded memory).
     fn accept(&self, chunk: ChunkResult) -> std::io::Result<()>;
+    /// The run stops (a worker met an error): wake every worker waiting in `accept`, for
+    /// the chunk it waits for may never come.
+    fn abort(&self) {}
 }
 
 /// A sink that drops every chunk (a shard, whose chunks are its result).
@@ -455,10 +458,13 @@ pub fn run(
             let r = store.commit(&res).and_then(|()| sink.accept(res));
             if let Err(e) = r {
                 stop.store(true, Ordering::Relaxed);
+                // The first error is the one reported (the others only say that the run
+                // stopped), then the workers waiting in the sink are woken.
                 error
                     .lock()
                     .unwrap_or_else(|p| p.into_inner())
                     .get_or_insert(e);
+                sink.abort();
                 break;
             }
             failed.fetch_add(fails, Ordering::Relaxed);
@@ -568,6 +574,77 @@ pub fn sample_chunk(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::sync::Condvar;
+
+    /// A store whose first commit fails (after the other worker is waiting in the sink).
+    struct FailFirst;
+    impl ChunkStore for FailFirst {
+        fn committed(&self) -> std::io::Result<BTreeSet<u64>> {
+            Ok(BTreeSet::new())
+        }
+        fn commit(&self, c: &ChunkResult) -> std::io::Result<()> {
+            if c.index == 0 {
+                std::thread::sleep(Duration::from_millis(100));
+                return Err(std::io::Error::other("disk full (test)"));
+            }
+            Ok(())
+        }
+    }
+
+    /// A sink that, like the assembly, makes a chunk wait for chunk 0.
+    #[derive(Default)]
+    struct WaitForFirst {
+        state: Mutex<(bool, bool)>, // (chunk 0 arrived, aborted)
+        wake: Condvar,
+    }
+    impl ChunkSink for WaitForFirst {
+        fn accept(&self, c: ChunkResult) -> std::io::Result<()> {
+            let mut st = self.state.lock().unwrap();
+            if c.index == 0 {
+                st.0 = true;
+                self.wake.notify_all();
+            }
+            while !st.0 && !st.1 {
+                st = self.wake.wait(st).unwrap();
+            }
+            if st.1 {
+                return Err(std::io::Error::other("the run stopped"));
+            }
+            Ok(())
+        }
+        fn abort(&self) {
+            self.state.lock().unwrap().1 = true;
+            self.wake.notify_all();
+        }
+    }
+
+    #[test]
+    fn a_failed_commit_stops_the_run_and_wakes_the_waiting_workers() {
+        let text = "[study]\nname = \"t\"\nseed = 1\n[model]\nname = \"ishigami\"\n[base]\nvalues = { x1 = 0.0, x2 = 0.0, x3 = 0.0 }\n[vary]\nx1 = { dist = \"uniform\", low = -1.0, high = 1.0 }\n[design]\nkind = \"monte-carlo\"\nn = 64\n";
+        let study = crate::study::parse(std::path::Path::new("t.toml"), text).unwrap();
+        let model = study.model.build();
+        let design = study.build_design().unwrap();
+        let plan = Plan::new(64, 8, None);
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        // Without the sink's `abort`, the worker holding chunk 1 would wait for chunk 0
+        // for ever.
+        let r = pool.install(|| {
+            run(
+                &study,
+                model.as_ref(),
+                design.as_ref(),
+                &plan,
+                &FailFirst,
+                &WaitForFirst::default(),
+                &Silent,
+            )
+        });
+        let e = r.expect_err("the commit error ends the run");
+        assert_eq!(e.to_string(), "disk full (test)");
+    }
 
     #[test]
     fn shards_partition_the_chunks() {
