@@ -203,14 +203,21 @@ pub(super) fn cmd_run(path: &Path, args: RunArgs) -> Result<u8, Fail> {
     })?;
 
     let analysis_started = Instant::now();
+    let tally = match &assembly {
+        Some(a) => {
+            obs.phase(&format!(
+                "finishing samples.parquet ({} rows)",
+                plan.total_rows
+            ));
+            Some(pool.install(|| a.finish())?)
+        }
+        None => None,
+    };
     let failed_total;
-    if let Some(assembly) = &assembly {
-        obs.phase(&format!(
-            "finishing samples.parquet ({} rows)",
-            plan.total_rows
-        ));
-        let tally = pool.install(|| assembly.finish())?;
-        failed_total = tally.failed;
+    if shard.is_none() {
+        // A local design has no rows: only the analyses at the base point.
+        failed_total = tally.as_ref().map_or(0, |t| t.failed);
+        let implausible = tally.as_ref().map_or(&[][..], |t| &t.implausible[..]);
         // The analyses run in the run's pool (--threads), not in rayon's global one.
         pool.install(|| {
             finish_outputs(
@@ -220,27 +227,13 @@ pub(super) fn cmd_run(path: &Path, args: RunArgs) -> Result<u8, Fail> {
                 &plan,
                 &mut manifest,
                 &obs,
-                &tally.implausible,
+                implausible,
             )
         })?;
         if failed_total > 0 {
             let (st, re) = output::read_status_reason(&root.join("samples.parquet"))?;
             print!("{}", output::summary::failures(&st, &re));
         }
-    } else if shard.is_none() {
-        // A local design: no rows, only the analyses at the base point.
-        failed_total = 0;
-        pool.install(|| {
-            finish_outputs(
-                &study,
-                model.as_ref(),
-                &root,
-                &plan,
-                &mut manifest,
-                &obs,
-                &[],
-            )
-        })?;
     } else {
         // Failures of the chunks evaluated now are counted by the runner; only the chunks
         // an earlier run committed are read back.

@@ -393,6 +393,12 @@ pub(crate) fn trajectory_arrays(
     c
 }
 
+/// The first `n` elements of `v`, removed from it.
+fn head<T>(v: &mut Vec<T>, n: usize) -> Vec<T> {
+    let rest = v.split_off(n);
+    std::mem::replace(v, rest)
+}
+
 /// Rows waiting for a full row group of `samples.parquet`.
 #[derive(Default)]
 struct PendingSamples {
@@ -429,10 +435,6 @@ impl PendingSamples {
 
     /// Take the first `n` rows.
     fn take(&mut self, n: usize) -> PendingSamples {
-        fn head<T>(v: &mut Vec<T>, n: usize) -> Vec<T> {
-            let rest = v.split_off(n);
-            std::mem::replace(v, rest)
-        }
         PendingSamples {
             sample: head(&mut self.sample, n),
             block: head(&mut self.block, n),
@@ -465,10 +467,6 @@ impl PendingTraj {
     }
 
     fn take(&mut self, n: usize) -> PendingTraj {
-        fn head<T>(v: &mut Vec<T>, n: usize) -> Vec<T> {
-            let rest = v.split_off(n);
-            std::mem::replace(v, rest)
-        }
         PendingTraj {
             sample: head(&mut self.sample, n),
             t: head(&mut self.t, n),
