@@ -595,12 +595,22 @@ impl<'a> Assembly<'a> {
         self.state.lock().unwrap_or_else(|p| p.into_inner())
     }
 
-    /// Write every chunk that is next in plan order: buffered, or on disk.
-    fn drain(&self, st: &mut State) -> io::Result<()> {
+    /// Write every chunk that is next in plan order: buffered, or on disk. `parallel`:
+    /// read chunks from disk on the current rayon pool; only where no worker of the run
+    /// can be waiting for this lock (`finish`): a rayon thread waiting for its parallel
+    /// reads may pick up another task of the pool, and a worker's `accept` there would
+    /// wait for the lock this thread holds.
+    fn drain(&self, st: &mut State, parallel: bool) -> io::Result<()> {
         while st.next < self.plan.chunks.end {
             let c = st.next;
             if !st.buffer.contains_key(&c) && self.from_disk.contains(&c) {
-                self.prefetch(st, c)?;
+                if parallel {
+                    self.prefetch(st, c)?;
+                } else {
+                    let ch = self.load(c)?;
+                    st.tally.add(self.count(&ch));
+                    st.buffer.insert(c, ch);
+                }
             }
             let Some(ch) = st.buffer.remove(&c) else {
                 break;
@@ -838,7 +848,7 @@ impl<'a> Assembly<'a> {
         if let Some(e) = &st.error {
             return Err(io::Error::other(e.clone()));
         }
-        self.drain(st)?;
+        self.drain(st, true)?;
         if st.next < self.plan.chunks.end {
             return Err(io::Error::other(format!(
                 "the assembly stopped at chunk {} of {}: it never arrived",
@@ -893,7 +903,7 @@ impl ChunkSink for Assembly<'_> {
             if let Some(e) = &st.error {
                 return Err(io::Error::other(e.clone()));
             }
-            if let Err(e) = self.drain(&mut st) {
+            if let Err(e) = self.drain(&mut st, false) {
                 st.error = Some(e.to_string());
                 self.wake.notify_all();
                 return Err(e);
@@ -904,7 +914,7 @@ impl ChunkSink for Assembly<'_> {
             st = self.wake.wait(st).unwrap_or_else(|p| p.into_inner());
         }
         st.buffer.insert(c, chunk);
-        let r = self.drain(&mut st);
+        let r = self.drain(&mut st, false);
         if let Err(e) = &r {
             st.error = Some(e.to_string());
         }
