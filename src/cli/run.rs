@@ -1,5 +1,6 @@
-//! `grouser run`: evaluate a study's design in parallel with checkpoints and resume, then
-//! assemble the final files and run the analyses (`finish_outputs`, shared with `merge`).
+//! `grouser run`: evaluate a study's design in parallel with checkpoints and resume, the
+//! final files streamed while it runs (`output::assembly`), then run the analyses
+//! (`finish_outputs`, shared with `merge`), mark the run finished and remove its chunks.
 //!
 //! Before any chunk is evaluated the output folder is locked, its manifest decides
 //! whether the checkpoints there may be resumed (`prepare_folder`), and every chunk file

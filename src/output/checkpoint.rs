@@ -5,10 +5,13 @@
 //! files still hash to the recorded values and its sample ids are exactly its row range.
 //! A chunk that fails is named and moved aside into `chunks/damaged/` (never deleted).
 //!
-//! Commit order (in `ParquetChunkStore::commit`): the trajectory file (if any) is renamed
-//! into place, the chunk file is written and fsynced under its temporary name, the record
-//! is renamed into place, and the chunk file is renamed last: a chunk file under its
-//! final name always has its record. The hash is of the file's bytes, so the chunk's
+//! Commit order (`ParquetChunkStore::commit` writes the files, its `commit` thread does
+//! the rest): the chunk and trajectory files are written under temporary names and
+//! fsynced, the trajectory file (if any) is renamed into place, the record is written,
+//! fsynced and renamed into place, the chunk file is renamed last, and the folder is
+//! fsynced once: a chunk file under its final name has its record (after a machine crash
+//! before the folder's fsync either rename may be lost; the verification then recomputes
+//! the chunk). The hash is of the file's bytes, so the chunk's
 //! format can change without touching this module.
 
 use super::files::{Written, io_at, io_kind_at, is_plain_file, sha256_hex};

@@ -1,7 +1,7 @@
 //! Parquet output (through polars; the only module that knows polars): checkpoint chunk
 //! files committed atomically, the final `samples.parquet` / `trajectories.parquet`
-//! assembled from them with row groups that do not depend on the chunk size, the run
-//! manifest that guards resumes, and `local.parquet`.
+//! streamed from the chunks in plan order (`assembly`) with row groups that do not depend
+//! on the chunk size, the run manifest that guards resumes, and `local.parquet`.
 //!
 //! The schema is a documented boundary (`docs/output.md`): column names carry units, the
 //! file's key-value metadata carries the study text, its hash, the grouser version, the

@@ -1,7 +1,7 @@
 //! The runner: evaluates a study's design in parallel (rayon) in chunks, deterministically,
 //! with checkpoints and shards. It knows no file format: finished chunks go to a
-//! `ChunkStore` (implemented by `output`), progress to an `Observer` (implemented by the
-//! binary).
+//! `ChunkStore` (the checkpoints) and then to a `ChunkSink` (the final files, streamed;
+//! both implemented by `output`), progress to an `Observer` (implemented by the binary).
 //!
 //! Determinism: row i's parameters come from `design.point(i)` alone (each design derives
 //! row i's randomness from the seed and i), each row is evaluated independently, and
