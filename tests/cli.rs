@@ -1674,16 +1674,15 @@ sobol = {{ bootstrap = 200, confidence = 0.95 }}
         saw_worker |= numbered(&names, "grouser-") == 1;
         // The plain-progress heartbeat (stderr is not a terminal here) and the thread that
         // fsyncs and renames committed chunks (`commit`) compute nothing.
-        let beat = threads
-            .iter()
-            .filter(|(_, n)| n == "progress" || n == "commit")
-            .count();
+        let named = |name: &str| threads.iter().filter(|(_, n)| n == name).count();
+        let (beat, commit) = (named("progress"), named("commit"));
         assert!(
             numbered(&names, "grouser-") <= 1
                 && numbered(&names, "polars-") <= 1
                 && unnamed == 0
-                && beat <= 2
-                && threads.len() - beat <= 5,
+                && beat <= 1
+                && commit <= 1
+                && threads.len() - beat - commit <= 5,
             "--threads 1 but these threads run at once: {threads:?}"
         );
         if names.len() > worst.len() {

@@ -475,10 +475,32 @@ impl PendingTraj {
     }
 }
 
+/// Column `name` of a checkpoint frame (`what`: "" or "trajectory ", for the message).
+fn frame_column<'d>(
+    df: &'d DataFrame,
+    name: &str,
+    what: &str,
+) -> Result<&'d polars::prelude::Column, String> {
+    df.column(name)
+        .map_err(|_| format!("its {what}file has no column `{name}`"))
+}
+
+/// The float64 column `name` of a checkpoint frame, nulls kept.
+fn floats(df: &DataFrame, name: &str, what: &str) -> Result<Vec<Option<f64>>, String> {
+    Ok(frame_column(df, name, what)?
+        .f64()
+        .map_err(|_| format!("its {what}column `{name}` is not float64"))?
+        .iter()
+        .collect())
+}
+
+fn nan_if_null(v: Option<f64>) -> f64 {
+    v.unwrap_or(f64::NAN)
+}
+
 /// What the assembly counted while it wrote the rows.
 #[derive(Debug, Clone, Default)]
 pub struct Tally {
-    pub rows: u64,
     pub failed: u64,
     pub valid: u64,
     /// Per kept output, the rows the model calls physically impossible.
@@ -488,7 +510,6 @@ pub struct Tally {
 impl Tally {
     /// Add another chunk's counts (in any order: the first row is the smallest).
     fn add(&mut self, other: Tally) {
-        self.rows += other.rows;
         self.failed += other.failed;
         self.valid += other.valid;
         for i in other.implausible {
@@ -661,11 +682,7 @@ impl<'a> Assembly<'a> {
     /// Count the chunk's failures and the rows the model calls physically impossible
     /// (before taking the lock for a chunk that arrives from a worker: in parallel).
     fn count(&self, ch: &ChunkResult) -> Tally {
-        let mut t = Tally {
-            implausible: Vec::new(),
-            rows: ch.len() as u64,
-            ..Tally::default()
-        };
+        let mut t = Tally::default();
         let mut found: Vec<Option<Implausible>> = vec![None; self.study.outputs.len()];
         let mut x = self.study.base.values.clone();
         for (r, s) in ch.status.iter().enumerate() {
@@ -772,30 +789,16 @@ impl<'a> Assembly<'a> {
             self.study.outputs.len(),
         );
         ch.block = rows.clone().map(|i| self.design.block(i)).collect();
-        let f64s = |name: &str| -> Result<Vec<Option<f64>>, String> {
-            let col = df
-                .column(name)
-                .map_err(|_| format!("it has no column `{name}`"))?;
-            let col = col
-                .f64()
-                .map_err(|_| format!("its column `{name}` is not float64"))?;
-            Ok(col.iter().collect())
-        };
+        let f64s = |name: &str| floats(df, name, "");
         for (j, &p) in self.varying.iter().enumerate() {
             let name = self.study.registry.specs[p].column();
-            ch.params[j] = f64s(&name)?
-                .into_iter()
-                .map(|v| v.unwrap_or(f64::NAN))
-                .collect();
+            ch.params[j] = f64s(&name)?.into_iter().map(nan_if_null).collect();
         }
         for (o, &k) in self.study.outputs.iter().enumerate() {
             ch.outputs[o] = f64s(&self.model.outputs()[k].column())?;
         }
         let strs = |name: &str| -> Result<Vec<Option<String>>, String> {
-            let col = df
-                .column(name)
-                .map_err(|_| format!("it has no column `{name}`"))?;
-            let col = col
+            let col = frame_column(df, name, "")?
                 .str()
                 .map_err(|_| format!("its column `{name}` is not a string column"))?;
             Ok(col.iter().map(|v| v.map(str::to_string)).collect())
@@ -810,22 +813,17 @@ impl<'a> Assembly<'a> {
     }
 
     fn trajectory_of_frame(&self, df: &DataFrame) -> Result<Trajectory, String> {
-        let get = |name: &str| {
-            df.column(name)
-                .map_err(|_| format!("its trajectory file has no column `{name}`"))
-        };
-        let sample = get("sample")?
+        let what = "trajectory ";
+        let sample = frame_column(df, "sample", what)?
             .u64()
             .map_err(|_| "its trajectory `sample` is not an unsigned integer column")?
             .iter()
             .map(|v| v.unwrap_or(0))
             .collect();
         let f = |name: &str| -> Result<Vec<f64>, String> {
-            Ok(get(name)?
-                .f64()
-                .map_err(|_| format!("its trajectory column `{name}` is not float64"))?
-                .iter()
-                .map(|v| v.unwrap_or(f64::NAN))
+            Ok(floats(df, name, what)?
+                .into_iter()
+                .map(nan_if_null)
                 .collect())
         };
         let specs = self.model.trajectory_columns();
