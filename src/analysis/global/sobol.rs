@@ -10,7 +10,8 @@
 //!
 //! # Agreement with SALib
 //! Like SALib ≥ 1.4 (`sobol.analyze`), the output is first centred and scaled,
-//! `Y ← (Y − mean(Y)) / std(Y)` over all rows of the used base rows (population std),
+//! `Y ← (Y − mean(Y)) / std(Y)` over all rows of the used base rows (population std; as
+//! a product with 1/std, within an ulp of the quotient),
 //! and the estimators below are applied to the standardised output with
 //! `V = var(concat(f_A, f_B))` (ddof 0). The first-order Saltelli 2010 estimator is not
 //! shift invariant, so this step is needed for results to agree with SALib without
@@ -169,10 +170,6 @@ const N_BASE: usize = 5;
 // Σ fABi², Σ fB fABi.
 const PER_INPUT: usize = 5;
 
-fn n_sums(d: usize, second_order: bool) -> usize {
-    N_BASE + PER_INPUT * d + if second_order { d * (d - 1) / 2 } else { 0 }
-}
-
 /// Number of independent partial sums per accumulated quantity. The lanes are combined in
 /// a fixed order, so results are deterministic, and the element-wise lane arithmetic
 /// vectorises.
@@ -190,10 +187,15 @@ fn sub(x: Lane, y: Lane) -> Lane {
     std::array::from_fn(|l| x[l] - y[l])
 }
 
-/// Rows processed per block: every kernel runs on one block (about 150 kB of outputs and
-/// weights) before moving to the next, so each replicate streams the outputs from memory
-/// once.
+/// Base rows per block: a block is standardised into a scratch (`step` columns of this
+/// many rows, ~750 kB at 22 inputs with second order) that every pass sharing the call
+/// reads before the next block (`accumulate`), so a group of passes reads the outputs
+/// from memory once.
 const BLOCK: usize = 2048;
+
+/// Bootstrap replicates per pass over the outputs (`accumulate`): each standardised block
+/// serves this many replicates; their counts take 4 bytes per base row each, per thread.
+const BOOT_GROUP: usize = 8;
 
 /// Adds `Σ_r term(cols[0][r], …, cols[M-1][r])` for `K` quantities to the lane accumulators
 /// `acc`. `term` works on blocks of `LANES` consecutive rows; a tail block is zero-padded,
@@ -250,27 +252,31 @@ fn reduce_lanes(a: &Lane) -> f64 {
     h[0]
 }
 
-/// One weighted pass over the compacted, standardised outputs stored column-wise
-/// (`cols[c * n .. (c + 1) * n]` is design row `c` of every base row, so column 0 is `f_A`
-/// and column `step - 1` is `f_B`). `w[j]` is the multiplicity of base row `j` in the
-/// (re)sample.
-fn accumulate(cols: &[f64], w: &[f64], d: usize, second_order: bool, sums: &mut [f64]) {
-    let n = w.len();
-    let step = cols.len() / n;
-    let n_pairs = if second_order { d * (d - 1) / 2 } else { 0 };
-    let mut acc_base = [[0.0; LANES]; N_BASE];
-    let mut acc_input = vec![[[0.0; LANES]; PER_INPUT]; d];
-    let mut acc_pair = vec![[[0.0; LANES]; 1]; n_pairs];
-    for start in (0..n).step_by(BLOCK) {
-        let end = (start + BLOCK).min(n);
-        let col = |c: usize| &cols[c * n + start..c * n + end];
-        let w = &w[start..end];
+/// The lane accumulators of one weighted pass (see `accumulate`).
+struct Acc {
+    base: [Lane; N_BASE],
+    input: Vec<[Lane; PER_INPUT]>,
+    pair: Vec<[Lane; 1]>,
+}
+
+impl Acc {
+    fn new(d: usize, n_pairs: usize) -> Acc {
+        Acc {
+            base: [[0.0; LANES]; N_BASE],
+            input: vec![[[0.0; LANES]; PER_INPUT]; d],
+            pair: vec![[[0.0; LANES]; 1]; n_pairs],
+        }
+    }
+
+    /// Adds one block: `col(c)` is design row `c` of the block's base rows, `w` their
+    /// multiplicities.
+    fn add<'c>(&mut self, col: impl Fn(usize) -> &'c [f64], w: &[f64], d: usize, step: usize) {
         let (fa, fb) = (col(0), col(step - 1));
-        lane_sums([w, fa, fb], &mut acc_base, |[w, a, b]| {
+        lane_sums([w, fa, fb], &mut self.base, |[w, a, b]| {
             let (wa, wb) = (mul(w, a), mul(w, b));
             [wa, wb, mul(wa, a), mul(wb, b), mul(wb, a)]
         });
-        for (i, acc) in acc_input.iter_mut().enumerate() {
+        for (i, acc) in self.input.iter_mut().enumerate() {
             lane_sums([w, fa, fb, col(1 + i)], acc, |[w, a, b, ab]| {
                 let diff = sub(ab, a);
                 let (wb, wab) = (mul(w, b), mul(w, ab));
@@ -283,13 +289,13 @@ fn accumulate(cols: &[f64], w: &[f64], d: usize, second_order: bool, sums: &mut 
                 ]
             });
         }
-        if second_order {
+        if !self.pair.is_empty() {
             let mut p = 0;
             for j in 0..d {
                 for k in j + 1..d {
                     lane_sums(
                         [w, col(1 + d + j), col(1 + k)],
-                        &mut acc_pair[p],
+                        &mut self.pair[p],
                         |[w, ba, ab]| [mul(mul(w, ba), ab)],
                     );
                     p += 1;
@@ -297,13 +303,55 @@ fn accumulate(cols: &[f64], w: &[f64], d: usize, second_order: bool, sums: &mut 
             }
         }
     }
-    let flat = acc_base
-        .iter()
-        .chain(acc_input.iter().flatten())
-        .chain(acc_pair.iter().flatten());
-    for (s, a) in sums.iter_mut().zip(flat) {
-        *s = reduce_lanes(a);
+
+    /// The sums, laid out as `finish` reads them.
+    fn sums(&self) -> Vec<f64> {
+        let flat = self
+            .base
+            .iter()
+            .chain(self.input.iter().flatten())
+            .chain(self.pair.iter().flatten());
+        flat.map(reduce_lanes).collect()
     }
+}
+
+/// `passes` weighted passes over the used base rows of `prep`, which are standardised
+/// (unless the output has zero variance) a block of `BLOCK` base rows at a time into a
+/// column-wise scratch (`col(c)` is design row `c` of every base row of the block, so
+/// column 0 is `f_A` and column `step - 1` is `f_B`) that every pass then reads: one
+/// standardisation and one read of the outputs serve all the passes. `weight(k, range,
+/// w)` fills `w` with the multiplicities, in pass `k`, of the used base rows `range`
+/// (positions in `prep.used`). Each pass's sums depend on its weights alone, not on how
+/// many passes share the call.
+fn accumulate(
+    prep: &Prepared,
+    passes: usize,
+    weight: impl Fn(usize, std::ops::Range<usize>, &mut [f64]),
+) -> Vec<Vec<f64>> {
+    let (d, step, n) = (prep.d, prep.step, prep.n_used);
+    let n_pairs = if prep.second_order {
+        d * (d - 1) / 2
+    } else {
+        0
+    };
+    let mut accs: Vec<Acc> = (0..passes).map(|_| Acc::new(d, n_pairs)).collect();
+    // Columns `stride` apart, one cache line more than the block: with a power-of-two
+    // stride every column of a row would map to the same L1 set.
+    let stride = BLOCK.min(n) + 8;
+    let mut scratch = vec![0.0; stride * step];
+    let mut w = vec![0.0; BLOCK.min(n)];
+    for start in (0..n).step_by(BLOCK) {
+        let end = (start + BLOCK).min(n);
+        let len = end - start;
+        prep.standardise(start..end, &mut scratch, stride);
+        let scratch = &scratch;
+        let col = |c: usize| &scratch[c * stride..c * stride + len];
+        for (k, acc) in accs.iter_mut().enumerate() {
+            weight(k, start..end, &mut w[..len]);
+            acc.add(col, &w[..len], d, step);
+        }
+    }
+    accs.iter().map(Acc::sums).collect()
 }
 
 /// Turns the sums of a sample of `n` base rows into indices laid out as
@@ -411,31 +459,45 @@ fn sobol_with(
             vec![vec![0.0; prep.n_idx]; opts.bootstrap],
         )
     } else {
-        let ns = n_sums(d, second_order);
         let n_u32 = u32::try_from(n_used)
             .map_err(|_| GsaError::InvalidArgument("more than 2^32 - 1 base rows".into()))?;
         let point = prep.point();
-        let cols = &prep.cols;
-        let replicates = (0..opts.bootstrap)
+        // Replicates in groups of at most `BOOT_GROUP`, each group one pass over the
+        // outputs, their number a multiple of the threads and their sizes within one of
+        // each other (balanced threads). Replicate `b` draws its counts from its own
+        // stream, and its sums do not depend on the group it is in.
+        let b_total = opts.bootstrap;
+        let threads = rayon::current_num_threads().max(1);
+        let n_groups = threads * b_total.div_ceil(threads * BOOT_GROUP);
+        let groups: Vec<Vec<Vec<f64>>> = (0..n_groups)
             .into_par_iter()
             .map_init(
-                || (vec![0u32; n_used], vec![0.0f64; n_used], vec![0.0; ns]),
-                |(counts, weights, sums), b| {
-                    counts.fill(0);
-                    let mut rng = replicate_rng(opts.seed, b, 0);
-                    for _ in 0..n_used {
-                        counts[rng.random_range(0..n_u32) as usize] += 1;
+                || vec![vec![0u32; n_used]; BOOT_GROUP],
+                |counts, g| {
+                    let group = g * b_total / n_groups..(g + 1) * b_total / n_groups;
+                    for (counts, b) in counts.iter_mut().zip(group.clone()) {
+                        counts.fill(0);
+                        let mut rng = replicate_rng(opts.seed, b, 0);
+                        for _ in 0..n_used {
+                            counts[rng.random_range(0..n_u32) as usize] += 1;
+                        }
                     }
-                    for (w, &c) in weights.iter_mut().zip(counts.iter()) {
-                        *w = f64::from(c);
-                    }
-                    accumulate(cols, weights, d, second_order, sums);
-                    let mut out = Vec::with_capacity(prep.n_idx);
-                    finish(sums, n_used as f64, d, second_order, &mut out);
-                    out
+                    let sums = accumulate(&prep, group.len(), |k, rows, w| {
+                        for (w, &c) in w.iter_mut().zip(&counts[k][rows]) {
+                            *w = f64::from(c);
+                        }
+                    });
+                    sums.iter()
+                        .map(|sums| {
+                            let mut out = Vec::with_capacity(prep.n_idx);
+                            finish(sums, n_used as f64, d, second_order, &mut out);
+                            out
+                        })
+                        .collect()
                 },
             )
             .collect();
+        let replicates: Vec<Vec<f64>> = groups.into_iter().flatten().collect();
         (point, replicates)
     };
     let intervals = if opts.bootstrap >= 2 {
@@ -514,22 +576,36 @@ fn sobol_replicated_with(
             vec![vec![0.0; prep.n_idx]; replicates],
         )
     } else {
-        let ns = n_sums(d, second_order);
-        let point = prep.point();
-        let reps = (0..replicates)
-            .into_par_iter()
-            .map(|r| {
-                let w: Vec<f64> = prep
-                    .used
-                    .iter()
-                    .map(|&j| if j % replicates == r { 1.0 } else { 0.0 })
-                    .collect();
-                let mut sums = vec![0.0; ns];
-                accumulate(&prep.cols, &w, d, second_order, &mut sums);
-                let mut out = Vec::with_capacity(prep.n_idx);
-                finish(&sums, per[r] as f64, d, second_order, &mut out);
-                out
+        // Pass r < R is replicate r (its base rows weigh 1, the others 0), pass R the
+        // estimate on every used base row; the passes are split into one group per thread,
+        // each group one read of the outputs.
+        let passes: Vec<usize> = (0..=replicates).collect();
+        let group = passes.len().div_ceil(rayon::current_num_threads().max(1));
+        let mut sums: Vec<Vec<f64>> = passes
+            .par_chunks(group)
+            .flat_map_iter(|g| {
+                accumulate(&prep, g.len(), |k, rows, w| {
+                    let r = g[k];
+                    for (w, &j) in w.iter_mut().zip(&prep.used[rows]) {
+                        *w = if r == replicates || j % replicates == r {
+                            1.0
+                        } else {
+                            0.0
+                        };
+                    }
+                })
             })
+            .collect();
+        let finished = |sums: &[f64], n: usize| {
+            let mut out = Vec::with_capacity(prep.n_idx);
+            finish(sums, n as f64, d, second_order, &mut out);
+            out
+        };
+        let point = finished(&sums.pop().expect("the all-rows pass"), prep.n_used);
+        let reps = sums
+            .iter()
+            .zip(&per)
+            .map(|(s, &n)| finished(s, n))
             .collect();
         (point, reps)
     };
@@ -564,10 +640,14 @@ impl Intervals {
     }
 }
 
-/// The used base rows of a Saltelli run, column-wise and standardised.
-struct Prepared {
-    /// `cols[c * n_used + jj]` is design row `c` of the `jj`-th used base row.
-    cols: Vec<f64>,
+/// The used base rows of a Saltelli run and their standardisation. The outputs are not
+/// copied: `accumulate` standardises each block of used base rows into a scratch of
+/// `BLOCK` base rows, column-wise, as it goes (the memory of an analysis is then the
+/// output column itself, whatever N).
+struct Prepared<'a> {
+    /// The outputs, design row by design row (`step` rows per base row).
+    y: &'a [f64],
+    step: usize,
     /// Indices of the used base rows, ascending.
     used: Vec<usize>,
     dropped: Vec<usize>,
@@ -581,12 +661,12 @@ struct Prepared {
 }
 
 /// `s2`: compute the second-order indices (when the layout has the `BA_i` rows).
-fn prepare(
+fn prepare<'a>(
     layout: &SaltelliLayout,
-    y: &[f64],
+    y: &'a [f64],
     valid: &[bool],
     s2: bool,
-) -> Result<Prepared, GsaError> {
+) -> Result<Prepared<'a>, GsaError> {
     let (d, step) = (layout.d, layout.step());
     if d == 0 || layout.n == 0 {
         return Err(GsaError::InvalidArgument(
@@ -617,39 +697,25 @@ fn prepare(
             got: n_used,
         });
     }
-    // Column-wise copy of the used outputs (see `accumulate`).
-    let mut cols = vec![0.0; n_used * step];
-    for (jj, &j) in used.iter().enumerate() {
-        for (c, &v) in y[j * step..(j + 1) * step].iter().enumerate() {
-            cols[c * n_used + jj] = v;
-        }
-    }
-
-    // Standardise exactly as SALib: (Y - mean) / std over all used rows.
-    let len = cols.len() as f64;
-    let output_mean = cols.iter().sum::<f64>() / len;
-    let output_std = (cols
-        .iter()
-        .map(|v| (v - output_mean) * (v - output_mean))
+    // Standardise exactly as SALib: (Y - mean) / std over all used rows (population std).
+    let values = || used.iter().flat_map(|&j| &y[j * step..(j + 1) * step]);
+    let len = (n_used * step) as f64;
+    let output_mean = values().sum::<f64>() / len;
+    let output_std = (values()
+        .map(|&v| (v - output_mean) * (v - output_mean))
         .sum::<f64>()
         / len)
         .sqrt();
-    let (lo, hi) = cols
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
-            (lo.min(v), hi.max(v))
-        });
+    let (lo, hi) = values().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+        (lo.min(v), hi.max(v))
+    });
     let max_abs = lo.abs().max(hi.abs());
     let zero_variance = lo == hi || output_std <= 64.0 * f64::EPSILON * max_abs;
-    if !zero_variance {
-        for v in &mut cols {
-            *v = (*v - output_mean) / output_std;
-        }
-    }
     let second_order = layout.second_order && s2;
     let n_pairs = if second_order { d * (d - 1) / 2 } else { 0 };
     Ok(Prepared {
-        cols,
+        y,
+        step,
         used,
         dropped,
         n_used,
@@ -662,17 +728,29 @@ fn prepare(
     })
 }
 
-impl Prepared {
+impl Prepared<'_> {
+    /// The used base rows `range` (positions in `used`), standardised as SALib does
+    /// (`(v − mean) / std`, unless the output has zero variance), into `out` column-wise:
+    /// `out[c * stride + jj]` is design row `c` of the `jj`-th of them.
+    fn standardise(&self, range: std::ops::Range<usize>, out: &mut [f64], stride: usize) {
+        let step = self.step;
+        // A multiplication by 1/std (within an ulp of the quotient): this runs once per
+        // pass group and block, where a division would cost as much as the pass.
+        let (mean, inv_std) = if self.zero_variance {
+            (0.0, 1.0)
+        } else {
+            (self.output_mean, 1.0 / self.output_std)
+        };
+        for (jj, &j) in self.used[range].iter().enumerate() {
+            for (c, &v) in self.y[j * step..(j + 1) * step].iter().enumerate() {
+                out[c * stride + jj] = (v - mean) * inv_std;
+            }
+        }
+    }
+
     /// Indices on all used base rows, laid out as in `finish`.
     fn point(&self) -> Vec<f64> {
-        let mut sums = vec![0.0; n_sums(self.d, self.second_order)];
-        accumulate(
-            &self.cols,
-            &vec![1.0; self.n_used],
-            self.d,
-            self.second_order,
-            &mut sums,
-        );
+        let sums = accumulate(self, 1, |_, _, w| w.fill(1.0)).remove(0);
         let mut point = Vec::with_capacity(self.n_idx);
         finish(
             &sums,
@@ -998,20 +1076,53 @@ mod tests {
             confidence: 0.95,
             seed: 123,
         };
+        // 4099 base rows: two full blocks and a tail of 3 (not a multiple of the lanes);
+        // 1, 2 and 3 threads split the 40 replicates into 5, 6 and 6 groups.
         let run = |threads: usize| {
             rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .build()
                 .unwrap()
-                .install(|| ishigami_run(512, true, &opts))
+                .install(|| ishigami_run(4099, true, &opts))
         };
-        let (one, two) = (run(1), run(2));
-        assert_eq!(one, two);
+        let one = run(1);
+        assert_eq!(one, run(2));
+        assert_eq!(one, run(3));
         assert!(one.s1[0].has_interval());
         // and a different seed changes the intervals
-        let other = ishigami_run(512, true, &SobolOptions { seed: 124, ..opts });
+        let other = ishigami_run(4099, true, &SobolOptions { seed: 124, ..opts });
         assert_ne!(one.s1[0].ci_low, other.s1[0].ci_low);
         assert_eq!(one.s1[0].value, other.s1[0].value);
+    }
+
+    #[test]
+    fn replicated_intervals_are_independent_of_thread_count() {
+        // Three blocks (the last of 3 base rows), 5 replicates, some base rows dropped:
+        // the passes are grouped by thread, and no grouping may change a bit.
+        let layout = SaltelliLayout {
+            n: 4099,
+            d: 3,
+            second_order: true,
+        };
+        let (a, b) = weyl_ab(layout.n, layout.d);
+        let y = eval(&layout.design(&a, &b).unwrap(), layout.d, testfns::ishigami);
+        let mut valid = vec![true; y.len()];
+        for r in [5, 777, 20_000, 32_000] {
+            valid[r] = false;
+        }
+        let run = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| sobol_replicated(&layout, &y, &valid, 5, 0.9).unwrap())
+        };
+        let one = run(1);
+        assert_eq!(one.n_dropped, 4);
+        assert!(one.s1[0].has_interval());
+        assert_eq!(one, run(2));
+        assert_eq!(one, run(3));
+        assert_eq!(one, run(4));
     }
 
     /// Weyl-sequence design reproducible bit for bit in Python (`scripts/salib_reference.py`).
