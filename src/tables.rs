@@ -5,7 +5,8 @@
 //! npyz. No file system access: callers read and write the bytes (study files through
 //! `study::read_bytes`, outputs atomically through `output::files`).
 
-use polars::prelude::*;
+use polars_core::prelude::*;
+use polars_io::prelude::*;
 use std::io::Cursor;
 use std::path::Path;
 

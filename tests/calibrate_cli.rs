@@ -7,7 +7,7 @@
 
 mod common;
 
-use polars::prelude::*;
+use polars_io::prelude::*;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 

@@ -949,7 +949,7 @@ fn run_prints_results_on_stdout_and_plain_progress_on_stderr() {
 /// listed before K_c (which sorts first), AB_0 is A with k_x taken from B.
 #[test]
 fn saltelli_blocks_follow_the_vary_order() {
-    use polars::prelude::*;
+    use polars_io::prelude::*;
     let tmp = TempDir::new("vary-order");
     let f = tmp.join("order.toml");
     fs::write(
@@ -1035,7 +1035,7 @@ n = 8
 /// name), and keeping an output that only echoes an input is refused by `validate`.
 #[test]
 fn every_model_and_mode_runs_with_its_default_outputs() {
-    use polars::prelude::*;
+    use polars_io::prelude::*;
     let tmp = TempDir::new("outputs");
     let r = root();
     let wheel = r.join("data/measurements/pavlov-johnson-grouser-wheel.toml");
@@ -1158,7 +1158,7 @@ fn every_model_and_mode_runs_with_its_default_outputs() {
 #[test]
 fn reference_study_is_coherent_converged_and_matches_the_report() {
     use grouser::model::Model;
-    use polars::prelude::*;
+    use polars_io::prelude::*;
     let tmp = TempDir::new("reference");
     let study = root().join("studies/reference.toml");
     let o = grouser(tmp.path(), &["run", s(&study), "--out", "ref"]);
@@ -1294,7 +1294,7 @@ fn reference_study_spreads_match_the_data_and_are_centred() {
 /// local.parquet and the terminal table say which ran.
 #[test]
 fn eq17_loop_is_selectable_and_recorded() {
-    use polars::prelude::*;
+    use polars_io::prelude::*;
     let tmp = TempDir::new("eq17");
     for (lp, label) in [
         ("", "guarded"),

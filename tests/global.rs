@@ -3,7 +3,8 @@
 //! coverage of their (replicated RQMC) intervals, PCE from at most 2000 runs, DGSM from exact gradients,
 //! Morris μ*₂ = 7.875, a linear model's shares, and failed rows dropped and counted.
 
-use polars::prelude::*;
+use polars_core::prelude::*;
+use polars_io::prelude::*;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

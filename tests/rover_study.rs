@@ -5,7 +5,8 @@
 //! whatever the thread count, chunk size or shard split; a run prints its results (the sweep table of
 //! a small grid, the local tables of a local study) on stdout.
 
-use polars::prelude::*;
+use polars_core::prelude::*;
+use polars_io::prelude::*;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

@@ -3,7 +3,7 @@
 
 use std::process::Command;
 
-fn col(df: &polars::prelude::DataFrame, c: &str) -> Vec<f64> {
+fn col(df: &polars_core::prelude::DataFrame, c: &str) -> Vec<f64> {
     df.column(c)
         .unwrap()
         .f64()

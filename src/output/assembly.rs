@@ -23,10 +23,10 @@ use crate::runner::analyze::Implausible;
 use crate::runner::{ChunkResult, ChunkSink, Plan, Trajectory, known_status};
 use crate::sampling::designs::{Block, Design};
 use crate::study::Study;
-use polars::prelude::{DataFrame, DataType, PlSmallStr, Schema, SchemaExt};
 use polars_arrow::array::{Array, DictionaryArray, PrimitiveArray, Utf8ViewArray};
 use polars_arrow::datatypes::{ArrowDataType, ArrowSchema, IntegerType};
 use polars_arrow::record_batch::RecordBatchT;
+use polars_core::prelude::{DataFrame, DataType, PlSmallStr, Schema, SchemaExt};
 use polars_parquet::write::{
     CompressionOptions, Encoding, FileWriter, KeyValue, StatisticsOptions, Version, WriteOptions,
     row_group_iter,
@@ -76,7 +76,7 @@ impl TableWriter {
             ),
             None => None,
         };
-        let arrow = schema.to_arrow(polars::prelude::CompatLevel::newest());
+        let arrow = schema.to_arrow(polars_core::prelude::CompatLevel::newest());
         let options = WriteOptions {
             statistics: if checkpoint {
                 StatisticsOptions::empty()
@@ -480,7 +480,7 @@ fn frame_column<'d>(
     df: &'d DataFrame,
     name: &str,
     what: &str,
-) -> Result<&'d polars::prelude::Column, String> {
+) -> Result<&'d polars_core::prelude::Column, String> {
     df.column(name)
         .map_err(|_| format!("its {what}file has no column `{name}`"))
 }

@@ -15,7 +15,8 @@
 //! format can change without touching this module.
 
 use super::files::{Written, io_at, io_kind_at, is_plain_file, sha256_hex};
-use polars::prelude::*;
+use polars_core::prelude::*;
+use polars_io::prelude::*;
 use std::collections::BTreeSet;
 use std::fs;
 use std::io::{self, Cursor};

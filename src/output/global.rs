@@ -8,7 +8,8 @@ use super::{column, pl, write_columns};
 use crate::model::Model;
 use crate::runner::analyze::{Evaluated, GlobalResults, Tidy, VerdictStatus};
 use crate::study::Study;
-use polars::prelude::*;
+use polars_core::prelude::*;
+use polars_io::prelude::*;
 use std::io;
 use std::path::Path;
 
@@ -319,7 +320,7 @@ pub fn read_external_outputs(
             });
         }
         Format::Parquet => {
-            use polars::prelude::ArrowDataType as A;
+            use polars_core::prelude::ArrowDataType as A;
             let mut reader = ParquetReader::new(std::io::Cursor::new(bytes));
             let schema = reader
                 .schema()

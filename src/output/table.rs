@@ -2,7 +2,7 @@
 //! key-value metadata, so that readers outside this module (the report) never see polars.
 
 use super::{pl, read, read_metadata};
-use polars::prelude::*;
+use polars_core::prelude::*;
 use std::io;
 use std::path::Path;
 

@@ -3,7 +3,7 @@
 
 use crate::analysis::local::LocalResult;
 use crate::model::{Model, Smoothness};
-use polars::prelude::*;
+use polars_core::prelude::*;
 use std::fmt::Write as _;
 use std::io;
 use std::path::Path;

@@ -8,7 +8,7 @@ use super::{column, pl, read, write_columns};
 use crate::model::Model;
 use crate::runner::timeline::{Probability, Records, TimeDerivative, TimeIndex};
 use crate::study::Study;
-use polars::prelude::*;
+use polars_core::prelude::*;
 use std::io;
 use std::path::Path;
 

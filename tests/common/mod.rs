@@ -121,7 +121,7 @@ pub fn temp_files(dir: &Path) -> Vec<String> {
 }
 
 /// A string column of a table as owned strings (nulls as "").
-pub fn strings(df: &polars::prelude::DataFrame, name: &str) -> Vec<String> {
+pub fn strings(df: &polars_core::prelude::DataFrame, name: &str) -> Vec<String> {
     df.column(name)
         .unwrap_or_else(|e| panic!("column {name}: {e}"))
         .str()
