@@ -193,9 +193,12 @@ fn sub(x: Lane, y: Lane) -> Lane {
 /// from memory once.
 const BLOCK: usize = 2048;
 
-/// Bootstrap replicates per pass over the outputs (`accumulate`): each standardised block
-/// serves this many replicates; their counts take 4 bytes per base row each, per thread.
+/// Bootstrap replicates per pass over the outputs (`accumulate`), at least: each
+/// standardised block serves a group of replicates, whose counts take 4 bytes per base row
+/// each, per thread. Groups grow up to `BOOT_COUNTS` counts per thread on small designs.
 const BOOT_GROUP: usize = 8;
+/// Counts per thread (4 MB) up to which bootstrap groups grow beyond `BOOT_GROUP`.
+const BOOT_COUNTS: usize = 1 << 20;
 
 /// Adds `Σ_r term(cols[0][r], …, cols[M-1][r])` for `K` quantities to the lane accumulators
 /// `acc`. `term` works on blocks of `LANES` consecutive rows; a tail block is zero-padded,
@@ -462,17 +465,21 @@ fn sobol_with(
         let n_u32 = u32::try_from(n_used)
             .map_err(|_| GsaError::InvalidArgument("more than 2^32 - 1 base rows".into()))?;
         let point = prep.point();
-        // Replicates in groups of at most `BOOT_GROUP`, each group one pass over the
-        // outputs, their number a multiple of the threads and their sizes within one of
-        // each other (balanced threads). Replicate `b` draws its counts from its own
-        // stream, and its sums do not depend on the group it is in.
+        // Replicates in groups of `BOOT_GROUP` or, on small designs, more (up to
+        // `BOOT_COUNTS` counts per thread, at most one group per thread), each group one
+        // pass over the outputs; their number a multiple of the threads and their sizes
+        // within one of each other (balanced threads). Replicate `b` draws its counts from
+        // its own stream, and its sums do not depend on the group it is in.
         let b_total = opts.bootstrap;
         let threads = rayon::current_num_threads().max(1);
-        let n_groups = threads * b_total.div_ceil(threads * BOOT_GROUP);
+        let size = (BOOT_COUNTS / n_used)
+            .max(BOOT_GROUP)
+            .min(b_total.div_ceil(threads).max(1));
+        let n_groups = threads * b_total.div_ceil(threads * size);
         let groups: Vec<Vec<Vec<f64>>> = (0..n_groups)
             .into_par_iter()
             .map_init(
-                || vec![vec![0u32; n_used]; BOOT_GROUP],
+                || vec![vec![0u32; n_used]; b_total.div_ceil(n_groups.max(1))],
                 |counts, g| {
                     let group = g * b_total / n_groups..(g + 1) * b_total / n_groups;
                     for (counts, b) in counts.iter_mut().zip(group.clone()) {
