@@ -482,6 +482,9 @@ fn sobol_with(
                 || vec![vec![0u32; n_used]; b_total.div_ceil(n_groups.max(1))],
                 |counts, g| {
                     let group = g * b_total / n_groups..(g + 1) * b_total / n_groups;
+                    if group.is_empty() {
+                        return Vec::new(); // fewer replicates than threads
+                    }
                     for (counts, b) in counts.iter_mut().zip(group.clone()) {
                         counts.fill(0);
                         let mut rng = replicate_rng(opts.seed, b, 0);
@@ -1096,6 +1099,19 @@ mod tests {
         assert_eq!(one, run(2));
         assert_eq!(one, run(3));
         assert!(one.s1[0].has_interval());
+        // Two replicates on three threads: one of the three groups is empty.
+        let two = SobolOptions {
+            bootstrap: 2,
+            ..opts
+        };
+        let run_two = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| ishigami_run(4099, true, &two))
+        };
+        assert_eq!(run_two(1), run_two(3));
         // and a different seed changes the intervals
         let other = ishigami_run(4099, true, &SobolOptions { seed: 124, ..opts });
         assert_ne!(one.s1[0].ci_low, other.s1[0].ci_low);
