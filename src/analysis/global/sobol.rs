@@ -1079,6 +1079,15 @@ mod tests {
         assert!(r.s1.iter().all(|e| e.value.is_finite() && e.se.is_finite()));
     }
 
+    /// `f` run in a rayon pool of `threads` threads.
+    fn on_threads<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(f)
+    }
+
     #[test]
     fn bootstrap_is_independent_of_thread_count() {
         let opts = SobolOptions {
@@ -1088,13 +1097,7 @@ mod tests {
         };
         // 4099 base rows: two full blocks and a tail of 3 (not a multiple of the lanes);
         // 1, 2 and 3 threads split the 40 replicates into 5, 6 and 6 groups.
-        let run = |threads: usize| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap()
-                .install(|| ishigami_run(4099, true, &opts))
-        };
+        let run = |threads: usize| on_threads(threads, || ishigami_run(4099, true, &opts));
         let one = run(1);
         assert_eq!(one, run(2));
         assert_eq!(one, run(3));
@@ -1104,13 +1107,7 @@ mod tests {
             bootstrap: 2,
             ..opts
         };
-        let run_two = |threads: usize| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap()
-                .install(|| ishigami_run(4099, true, &two))
-        };
+        let run_two = |threads: usize| on_threads(threads, || ishigami_run(4099, true, &two));
         assert_eq!(run_two(1), run_two(3));
         // and a different seed changes the intervals
         let other = ishigami_run(4099, true, &SobolOptions { seed: 124, ..opts });
@@ -1134,11 +1131,9 @@ mod tests {
             valid[r] = false;
         }
         let run = |threads: usize| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap()
-                .install(|| sobol_replicated(&layout, &y, &valid, 5, 0.9).unwrap())
+            on_threads(threads, || {
+                sobol_replicated(&layout, &y, &valid, 5, 0.9).unwrap()
+            })
         };
         let one = run(1);
         assert_eq!(one.n_dropped, 4);
