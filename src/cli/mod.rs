@@ -75,31 +75,8 @@ enum Command {
     Run {
         /// The study file (TOML), e.g. studies/reference.toml.
         study: PathBuf,
-        /// Output directory (default: the study's `output`).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Run shard K of N (0-based), into OUT/shards/shard-K-of-N.
-        #[arg(long, value_parser = parse_shard)]
-        shard: Option<(u64, u64)>,
-        /// Worker threads, 1 to 1024 (default: SLURM_CPUS_PER_TASK, SLURM_CPUS_ON_NODE, or
-        /// all cores).
-        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=grouser::runner::MAX_THREADS as u64))]
-        threads: Option<u64>,
-        /// Rows per chunk (checkpoint unit, 1 to 1048576); results do not depend on it.
-        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=grouser::study::MAX_CHUNK))]
-        chunk: Option<u64>,
-        /// Discard the checkpoints and outputs an earlier run left in OUT (only the files
-        /// its manifest.txt names) and start over.
-        #[arg(long)]
-        fresh: bool,
-        /// Write OUT/report.html and OUT/figures/ at the end (see `grouser report`).
-        #[arg(long)]
-        report: bool,
-        /// Keep the checkpoint chunks in OUT/chunks after a successful run (by default
-        /// they are removed once samples.parquet is written; a shard always keeps its
-        /// chunks, they are what `grouser merge` reads).
-        #[arg(long)]
-        keep_chunks: bool,
+        #[command(flatten)]
+        args: run::RunArgs,
     },
     /// Draw the figures of a run directory: RUN_DIR/report.html (self-contained) and the
     /// same figures as SVG files under RUN_DIR/figures/.
@@ -223,7 +200,7 @@ enum SalibAction {
     },
 }
 
-fn parse_shard(s: &str) -> Result<(u64, u64), String> {
+pub(super) fn parse_shard(s: &str) -> Result<(u64, u64), String> {
     let (k, n) = s
         .split_once('/')
         .ok_or_else(|| format!("`{s}` is not K/N: write e.g. --shard 0/4"))?;
@@ -244,7 +221,7 @@ fn parse_shard(s: &str) -> Result<(u64, u64), String> {
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let requested = match &cli.command {
-        Command::Run { threads, .. } => threads.map(|t| t as usize),
+        Command::Run { args, .. } => args.threads.map(|t| t as usize),
         _ => None,
     };
     for (var, n) in grouser::runner::pool_env(requested) {
@@ -260,27 +237,7 @@ pub fn main() -> ExitCode {
     // another part of the program relies on (signal-hook handles only SIGINT and SIGTERM).
     unsafe { libc::signal(libc::SIGPIPE, libc::SIG_DFL) };
     let r = match cli.command {
-        Command::Run {
-            study,
-            out,
-            shard,
-            threads,
-            chunk,
-            fresh,
-            report,
-            keep_chunks,
-        } => run::cmd_run(
-            &study,
-            run::RunArgs {
-                out,
-                shard,
-                threads: threads.map(|t| t as usize),
-                chunk,
-                fresh,
-                report,
-                keep_chunks,
-            },
-        ),
+        Command::Run { study, args } => run::cmd_run(&study, args),
         Command::Report { run_dir } => report::cmd_report(&run_dir),
         Command::Validate { studies } => validate::cmd_validate(&studies),
         Command::Merge { out, dirs } => merge::cmd_merge(&out, &dirs),

@@ -34,14 +34,33 @@ fn short(h: &str) -> &str {
     h.get(..12).unwrap_or(h)
 }
 
-/// The options of `grouser run` (see `Command::Run`).
+/// The options of `grouser run` (flattened into `Command::Run`).
+#[derive(clap::Args)]
 pub(super) struct RunArgs {
+    /// Output directory (default: the study's `output`).
+    #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Run shard K of N (0-based), into OUT/shards/shard-K-of-N.
+    #[arg(long, value_parser = super::parse_shard)]
     pub shard: Option<(u64, u64)>,
-    pub threads: Option<usize>,
+    /// Worker threads, 1 to 1024 (default: SLURM_CPUS_PER_TASK, SLURM_CPUS_ON_NODE, or
+    /// all cores).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=grouser::runner::MAX_THREADS as u64))]
+    pub threads: Option<u64>,
+    /// Rows per chunk (checkpoint unit, 1 to 1048576); results do not depend on it.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=grouser::study::MAX_CHUNK))]
     pub chunk: Option<u64>,
+    /// Discard the checkpoints and outputs an earlier run left in OUT (only the files
+    /// its manifest.txt names) and start over.
+    #[arg(long)]
     pub fresh: bool,
+    /// Write OUT/report.html and OUT/figures/ at the end (see `grouser report`).
+    #[arg(long)]
     pub report: bool,
+    /// Keep the checkpoint chunks in OUT/chunks after a successful run (by default
+    /// they are removed once samples.parquet is written; a shard always keeps its
+    /// chunks, they are what `grouser merge` reads).
+    #[arg(long)]
     pub keep_chunks: bool,
 }
 
@@ -55,6 +74,7 @@ pub(super) fn cmd_run(path: &Path, args: RunArgs) -> Result<u8, Fail> {
         report,
         keep_chunks,
     } = args;
+    let threads = threads.map(|t| t as usize);
     let study = load(path)?;
     super::common::refuse_external(&study, path, "run")?;
     let model = study.model.build();
