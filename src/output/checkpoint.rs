@@ -195,8 +195,13 @@ fn read_checked(dir: &Path, name: &str, w: &Written) -> Result<Vec<u8>, String> 
     Ok(bytes)
 }
 
+/// The frame of a chunk file, decoded on the calling thread: the assembly reads chunks
+/// while it holds its lock, on a worker of the run's pool, and a parallel read (polars'
+/// own pool) would let that worker pick up another worker's task, which then waits for
+/// the lock this thread holds. Chunks are read in parallel with each other instead.
 fn frame(bytes: Vec<u8>, name: &str) -> Result<DataFrame, String> {
     ParquetReader::new(Cursor::new(bytes))
+        .read_parallel(ParallelStrategy::None)
         .finish()
         .map_err(|e| format!("{name} is not a readable Parquet file: {e}"))
 }
@@ -335,4 +340,51 @@ pub fn records(dir: &Path) -> io::Result<Vec<ChunkRecord>> {
         }
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Mutex;
+    use std::time::Duration;
+
+    /// A chunk file is read where a run's worker holds the assembly's lock: reading it
+    /// must not wait on polars' thread pool, for a rayon worker that waits there runs
+    /// another task of its own pool meanwhile, and a task that wants the same lock then
+    /// deadlocks the run (a resumed run hung so). The scope below queues such a task
+    /// before the read; with a parallel read it is picked up inside the read and never
+    /// gets the lock.
+    #[test]
+    fn reading_a_chunk_file_never_waits_on_another_pool() {
+        let mut df = df!(
+            "sample" => (0u64..512).collect::<Vec<_>>(),
+            "a" => (0..512).map(|i| i as f64).collect::<Vec<_>>(),
+            "b" => (0..512).map(|i| -(i as f64)).collect::<Vec<_>>(),
+        )
+        .unwrap();
+        let mut bytes = Vec::new();
+        ParquetWriter::new(&mut bytes).finish(&mut df).unwrap();
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(1)
+                .build()
+                .unwrap();
+            let lock = Mutex::new(());
+            let rows = pool.install(|| {
+                rayon::scope(|s| {
+                    let held = lock.lock().unwrap();
+                    s.spawn(|_| drop(lock.lock().unwrap()));
+                    let rows = frame(bytes, "chunk-00000000.parquet").unwrap().height();
+                    drop(held);
+                    rows
+                })
+            });
+            let _ = tx.send(rows);
+        });
+        let rows = rx
+            .recv_timeout(Duration::from_secs(30))
+            .expect("reading a chunk file inside a rayon worker deadlocked");
+        assert_eq!(rows, 512);
+    }
 }
