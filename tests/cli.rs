@@ -566,6 +566,8 @@ fn killed_run_resumes_to_identical_bytes() {
 
     let mut child = Command::new(BIN)
         .args(["run", st, "--out", s(&killed), "--threads", "1"])
+        // Every chunk checkpointed (not only those after the run's first 30 s).
+        .args(["--checkpoint-after", "0"])
         .current_dir(tmp.path())
         .stdin(Stdio::null())
         .stdout(Stdio::null())

@@ -71,7 +71,16 @@ fn a_second_run_on_a_locked_folder_exits_1_at_once_naming_the_holder() {
     let out = tmp.join("out");
     let mut a = spawn_run(
         tmp.path(),
-        &["run", s(&study), "--out", s(&out), "--threads", "1"],
+        &[
+            "run",
+            s(&study),
+            "--out",
+            s(&out),
+            "--threads",
+            "1",
+            "--checkpoint-after",
+            "0",
+        ],
     );
     wait_for(&mut a, "the first run's lock", || {
         chunk_count(&out.join("chunks")) >= 1
@@ -821,7 +830,7 @@ fn a_full_disk_names_the_file_being_written() {
     let o = Command::new("sh")
         .arg("-c")
         .arg(format!(
-            "trap '' XFSZ; ulimit -f 16; exec '{BIN}' run '{}' --out '{}'",
+            "trap '' XFSZ; ulimit -f 16; exec '{BIN}' run '{}' --out '{}' --checkpoint-after 0",
             s(&study),
             s(&out)
         ))
@@ -842,6 +851,33 @@ fn a_full_disk_names_the_file_being_written() {
         temp_files(&out.join("chunks")).is_empty(),
         "{:?}",
         names(&out.join("chunks"))
+    );
+
+    // Within the default checkpoint window no chunk is written: the final file is the
+    // first to fill up, and it is named, its temporary file removed.
+    let out = tmp.join("out-window");
+    let o = Command::new("sh")
+        .arg("-c")
+        .arg(format!(
+            "trap '' XFSZ; ulimit -f 16; exec '{BIN}' run '{}' --out '{}'",
+            s(&study),
+            s(&out)
+        ))
+        .current_dir(tmp.path())
+        .output()
+        .unwrap();
+    expect_code(&o, 1, "run with a file-size limit, default checkpoints");
+    let err = stderr(&o);
+    assert!(
+        err.contains("error: cannot write ")
+            && err.contains("samples.parquet")
+            && err.contains("File too large"),
+        "{err}"
+    );
+    assert!(
+        temp_files(&out).is_empty() && !out.join("samples.parquet").exists(),
+        "{:?}",
+        names(&out)
     );
 }
 
@@ -942,7 +978,16 @@ fn sigint_and_sigterm_print_one_line_remove_temp_files_and_exit_130_143() {
         let out = tmp.join(name);
         let mut child = spawn_run(
             tmp.path(),
-            &["run", s(&study), "--out", s(&out), "--threads", "1"],
+            &[
+                "run",
+                s(&study),
+                "--out",
+                s(&out),
+                "--threads",
+                "1",
+                "--checkpoint-after",
+                "0",
+            ],
         );
         wait_for(&mut child, name, || chunk_count(&out.join("chunks")) >= 2);
         // SAFETY: signalling the child this test spawned.
@@ -971,6 +1016,60 @@ fn sigint_and_sigterm_print_one_line_remove_temp_files_and_exit_130_143() {
             "{summary}"
         );
     }
+}
+
+/// Checkpoints by cost: a store told to wait writes nothing for the chunks of that
+/// window (the run writes those rows once, into its final files), and every chunk after
+/// it, or at once without the wait; the chunks left out are recomputed by a resume.
+#[test]
+fn chunks_completed_in_the_checkpoint_window_are_not_written() {
+    use grouser::runner::ChunkStore;
+    use std::time::Duration;
+    let tmp = TempDir::new("checkpoint-after");
+    let study = grouser::study::load(&root().join("tests/studies/resume.toml")).unwrap();
+    let model = study.model.build();
+    let design = study.build_design().unwrap();
+    let plan = grouser::runner::Plan::new(design.len(), study.run.chunk, None);
+    let chunk = |c: u64| {
+        grouser::runner::evaluate_chunk(&study, model.as_ref(), design.as_ref(), c, plan.rows_of(c))
+    };
+    let dir = tmp.join("chunks");
+    std::fs::create_dir_all(&dir).unwrap();
+    let open = || {
+        let (store, damaged) = grouser::output::ParquetChunkStore::open(
+            dir.clone(),
+            &study,
+            model.as_ref(),
+            plan.clone(),
+        )
+        .unwrap();
+        assert!(damaged.is_empty());
+        store
+    };
+
+    let mut store = open();
+    store.checkpoint_after(Duration::from_secs(3600));
+    for c in 0..3 {
+        store.commit(&chunk(c)).unwrap();
+    }
+    store.flush().unwrap();
+    assert_eq!(chunk_count(&dir), 0, "{:?}", names(&dir));
+    assert!(open().committed().unwrap().is_empty());
+
+    // A window that has passed: every chunk from then on.
+    let mut store = open();
+    store.checkpoint_after(Duration::from_millis(1));
+    std::thread::sleep(Duration::from_millis(5));
+    store.commit(&chunk(1)).unwrap();
+    store.flush().unwrap();
+    // No window (the default, and a shard's or --keep-chunks' policy).
+    let store = open();
+    store.commit(&chunk(2)).unwrap();
+    store.flush().unwrap();
+    assert_eq!(
+        open().committed().unwrap().into_iter().collect::<Vec<_>>(),
+        vec![1, 2]
+    );
 }
 
 // ---------------------------------------------------------------------------------------
@@ -1029,7 +1128,15 @@ fn killed_at_random_moments_the_run_resumes_to_identical_bytes() {
             if chain_kills == 6 {
                 break;
             }
-            let mut args = vec!["run", s(&study), "--out", s(&out)];
+            // Every chunk checkpointed: the kills test the resume from checkpoints.
+            let mut args = vec![
+                "run",
+                s(&study),
+                "--out",
+                s(&out),
+                "--checkpoint-after",
+                "0",
+            ];
             if finished {
                 args.push("--fresh");
             }

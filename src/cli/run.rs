@@ -62,7 +62,19 @@ pub(super) struct RunArgs {
     /// chunks, they are what `grouser merge` reads).
     #[arg(long)]
     pub keep_chunks: bool,
+    /// Write checkpoints only for the chunks completed after the run's first SECONDS
+    /// (default 30): a run that ends sooner writes every row once, into its final files,
+    /// and a crash loses at most that much work, which the rerun recomputes. 0
+    /// checkpoints every chunk, as do --keep-chunks and --shard.
+    #[arg(long, value_name = "SECONDS", default_value_t = DEFAULT_CHECKPOINT_AFTER,
+          value_parser = clap::value_parser!(u64).range(0..=MAX_CHECKPOINT_AFTER))]
+    pub checkpoint_after: u64,
 }
+
+/// `--checkpoint-after`'s default, seconds.
+const DEFAULT_CHECKPOINT_AFTER: u64 = 30;
+/// `--checkpoint-after`'s largest value (a day), seconds.
+const MAX_CHECKPOINT_AFTER: u64 = 86_400;
 
 pub(super) fn cmd_run(path: &Path, args: RunArgs) -> Result<u8, Fail> {
     let RunArgs {
@@ -73,6 +85,7 @@ pub(super) fn cmd_run(path: &Path, args: RunArgs) -> Result<u8, Fail> {
         fresh,
         report,
         keep_chunks,
+        checkpoint_after,
     } = args;
     let threads = threads.map(|t| t as usize);
     let study = load(path)?;
@@ -160,10 +173,16 @@ pub(super) fn cmd_run(path: &Path, args: RunArgs) -> Result<u8, Fail> {
     if let Some((k, n)) = shard {
         resume.push_str(&format!(" --shard {k}/{n}"));
     }
+    // A shard's chunks are its result, and --keep-chunks asks for all of them.
+    let defer =
+        (shard.is_none() && !keep_chunks && checkpoint_after > 0).then_some(checkpoint_after);
     signals::set_progress(Some(RunProgress {
         chunk_dir: chunk_dir.clone(),
         chunks: plan.chunks.clone(),
         resume,
+        note: defer.map_or(String::new(), |s| {
+            format!(" (none for the chunks of the run's first {s} s: --checkpoint-after)")
+        }),
     }));
 
     let n_threads = runner::thread_count(threads);
@@ -173,9 +192,12 @@ pub(super) fn cmd_run(path: &Path, args: RunArgs) -> Result<u8, Fail> {
         .thread_name(|i| format!("grouser-{i}"))
         .build()
         .map_err(|e| Fail::runtime(format!("cannot start {n_threads} threads: {e}")))?;
-    let (store, damaged) = pool.install(|| {
+    let (mut store, damaged) = pool.install(|| {
         ParquetChunkStore::open(chunk_dir.clone(), &study, model.as_ref(), plan.clone())
     })?;
+    if let Some(s) = defer {
+        store.checkpoint_after(std::time::Duration::from_secs(s));
+    }
     for d in &damaged {
         eprintln!(
             "warning: chunk {} ({}) is damaged: {}; moved it to {} and recomputing it",

@@ -18,6 +18,8 @@ pub(super) struct RunProgress {
     pub chunk_dir: PathBuf,
     pub chunks: Range<u64>,
     pub resume: String,
+    /// Said after the count (the checkpoint policy of the run), or empty.
+    pub note: String,
 }
 
 static PROGRESS: Mutex<Option<RunProgress>> = Mutex::new(None);
@@ -57,9 +59,10 @@ fn on_signal(sig: i32) -> ! {
                 .map(|s| s.range(p.chunks.clone()).count())
                 .unwrap_or(0);
             format!(
-                "interrupted by {name}: {done} of {} chunks committed in {}; resume with: {}",
+                "interrupted by {name}: {done} of {} chunks committed in {}{}; resume with: {}",
                 p.chunks.end - p.chunks.start,
                 p.chunk_dir.display(),
+                p.note,
                 p.resume
             )
         }

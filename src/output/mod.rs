@@ -448,12 +448,19 @@ pub struct Damaged {
 /// Checkpoints as Parquet chunk files in `DIR/chunks/`, each with its commit record
 /// (`checkpoint`). A chunk counts as committed once its `chunk-N.parquet` exists and
 /// verifies: that file is renamed into place last.
+///
+/// Checkpoints by cost (`checkpoint_after`): the chunks a run completes in its first
+/// seconds are not written at all, so that a run that ends sooner writes each row once
+/// (into the final files) instead of twice plus the fsyncs; a crash then loses at most
+/// that much work, which the resumed run recomputes.
 pub struct ParquetChunkStore<'a> {
     pub dir: PathBuf,
     pub study: &'a Study,
     pub model: &'a dyn Model,
     pub plan: Plan,
     committed: BTreeSet<u64>,
+    /// Chunks completed before this instant are not written (`checkpoint_after`).
+    defer_until: Option<std::time::Instant>,
     table: assembly::SamplesTable<'a>,
     committer: Committer,
 }
@@ -513,11 +520,19 @@ impl<'a> ParquetChunkStore<'a> {
                 model,
                 plan,
                 committed,
+                defer_until: None,
                 table: assembly::SamplesTable::new(study, model, false),
                 committer: Committer::start(4)?,
             },
             damaged,
         ))
+    }
+
+    /// Write no checkpoint for the chunks completed in the next `after` (from now): a run
+    /// that ends within it writes its rows only once, and a crash within it loses at
+    /// most that much work. Zero (the default of `open`) checkpoints every chunk.
+    pub fn checkpoint_after(&mut self, after: std::time::Duration) {
+        self.defer_until = std::time::Instant::now().checked_add(after);
     }
 }
 
@@ -530,6 +545,12 @@ impl ChunkStore for ParquetChunkStore<'_> {
     /// committer thread, which makes them durable and renames them into place
     /// (`Committer`); the worker goes on computing meanwhile.
     fn commit(&self, ch: &ChunkResult) -> io::Result<()> {
+        if self
+            .defer_until
+            .is_some_and(|t| std::time::Instant::now() < t)
+        {
+            return Ok(());
+        }
         let name = |p: &Path| {
             p.file_name()
                 .map(|n| n.to_string_lossy().to_string())

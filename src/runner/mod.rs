@@ -306,7 +306,9 @@ fn evaluate_rows(
 pub trait ChunkStore: Sync {
     /// Indices of chunks already committed.
     fn committed(&self) -> std::io::Result<BTreeSet<u64>>;
-    /// Commit one chunk atomically (or hand it to a thread that will: `flush` waits).
+    /// Commit one chunk atomically (or hand it to a thread that will: `flush` waits), or
+    /// leave it out by the store's checkpoint policy: a chunk not committed is recomputed
+    /// by a resumed run.
     fn commit(&self, chunk: &ChunkResult) -> std::io::Result<()>;
     /// Wait until every chunk handed to `commit` is committed.
     fn flush(&self) -> std::io::Result<()> {
