@@ -1,5 +1,7 @@
 //! Build script: records the git commit the binary is built from, for `grouser --version`.
 //!
+//! Also sets the link arguments that keep the shipped Linux binary small (`link_args`).
+//!
 //! `GROUSER_GIT_COMMIT` is the commit: taken from the environment at build time when set
 //! (packagers building from a source tarball), else from `git` in the source tree (with
 //! `-dirty` when tracked files differ from the commit), else `unknown`. A build never
@@ -28,6 +30,28 @@ fn main() {
         _ => from_git().unwrap_or_else(|| "unknown".to_string()),
     };
     println!("cargo:rustc-env=GROUSER_GIT_COMMIT={commit}");
+    link_args();
+}
+
+/// The release binary on Linux (issue 12, "≤ 40 MB"): its DWARF (grouser's line tables
+/// and std's precompiled debug info, 22 MB) compressed with zlib, which std's backtraces,
+/// gdb, perf and addr2line read; and the local symbols discarded (6.7 MB of names of
+/// functions that the linker made local: a backtrace names grouser's and std's frames
+/// from their DWARF, with file and line, and dependencies' frames not at all). For `perf`
+/// with every function named, build with `GROUSER_KEEP_SYMBOLS=1`. Bins only: tests and
+/// benches link as before.
+fn link_args() {
+    println!("cargo:rerun-if-env-changed=GROUSER_KEEP_SYMBOLS");
+    let linux = std::env::var("CARGO_CFG_TARGET_OS").is_ok_and(|os| os == "linux");
+    let release = std::env::var("PROFILE").is_ok_and(|p| p == "release");
+    if !(linux && release) {
+        return;
+    }
+    println!("cargo:rustc-link-arg-bins=-Wl,--compress-debug-sections=zlib");
+    let keep = std::env::var("GROUSER_KEEP_SYMBOLS").is_ok_and(|v| !v.is_empty() && v != "0");
+    if !keep {
+        println!("cargo:rustc-link-arg-bins=-Wl,--discard-all");
+    }
 }
 
 fn from_git() -> Option<String> {
