@@ -23,6 +23,24 @@ fn spawn_run(cwd: &Path, args: &[&str]) -> Child {
         .expect("spawn grouser")
 }
 
+/// `grouser run STUDY --out OUT` on one thread with every chunk checkpointed (not only
+/// those after the run's first 30 s), for tests that watch the chunks appear.
+fn spawn_checkpointed_run(cwd: &Path, study: &Path, out: &Path) -> Child {
+    spawn_run(
+        cwd,
+        &[
+            "run",
+            s(study),
+            "--out",
+            s(out),
+            "--threads",
+            "1",
+            "--checkpoint-after",
+            "0",
+        ],
+    )
+}
+
 fn chunk_count(dir: &Path) -> usize {
     names(dir)
         .iter()
@@ -69,19 +87,7 @@ fn a_second_run_on_a_locked_folder_exits_1_at_once_naming_the_holder() {
     let tmp = TempDir::new("lock");
     let study = root().join("tests/studies/resume.toml");
     let out = tmp.join("out");
-    let mut a = spawn_run(
-        tmp.path(),
-        &[
-            "run",
-            s(&study),
-            "--out",
-            s(&out),
-            "--threads",
-            "1",
-            "--checkpoint-after",
-            "0",
-        ],
-    );
+    let mut a = spawn_checkpointed_run(tmp.path(), &study, &out);
     wait_for(&mut a, "the first run's lock", || {
         chunk_count(&out.join("chunks")) >= 1
     });
@@ -824,19 +830,22 @@ fn analyze_names_the_file_and_column_of_bad_external_data() {
 fn a_full_disk_names_the_file_being_written() {
     let tmp = TempDir::new("full");
     let study = root().join("tests/studies/small.toml");
-    let out = tmp.join("out");
     // A file-size limit of 8 or 16 KiB (dash counts 512-byte blocks, bash 1024) stands in for a full disk: writes fail with EFBIG
     // (SIGXFSZ ignored) once a file reaches it; the chunk files are 24 KiB.
-    let o = Command::new("sh")
-        .arg("-c")
-        .arg(format!(
-            "trap '' XFSZ; ulimit -f 16; exec '{BIN}' run '{}' --out '{}' --checkpoint-after 0",
-            s(&study),
-            s(&out)
-        ))
-        .current_dir(tmp.path())
-        .output()
-        .unwrap();
+    let limited_run = |out: &Path, extra: &str| {
+        Command::new("sh")
+            .arg("-c")
+            .arg(format!(
+                "trap '' XFSZ; ulimit -f 16; exec '{BIN}' run '{}' --out '{}' {extra}",
+                s(&study),
+                s(out)
+            ))
+            .current_dir(tmp.path())
+            .output()
+            .unwrap()
+    };
+    let out = tmp.join("out");
+    let o = limited_run(&out, "--checkpoint-after 0");
     expect_code(&o, 1, "run with a file-size limit");
     let err = stderr(&o);
     assert!(
@@ -856,16 +865,7 @@ fn a_full_disk_names_the_file_being_written() {
     // Within the default checkpoint window no chunk is written: the final file is the
     // first to fill up, and it is named, its temporary file removed.
     let out = tmp.join("out-window");
-    let o = Command::new("sh")
-        .arg("-c")
-        .arg(format!(
-            "trap '' XFSZ; ulimit -f 16; exec '{BIN}' run '{}' --out '{}'",
-            s(&study),
-            s(&out)
-        ))
-        .current_dir(tmp.path())
-        .output()
-        .unwrap();
+    let o = limited_run(&out, "");
     expect_code(&o, 1, "run with a file-size limit, default checkpoints");
     let err = stderr(&o);
     assert!(
@@ -976,19 +976,7 @@ fn sigint_and_sigterm_print_one_line_remove_temp_files_and_exit_130_143() {
         (libc::SIGTERM, 143, "SIGTERM"),
     ] {
         let out = tmp.join(name);
-        let mut child = spawn_run(
-            tmp.path(),
-            &[
-                "run",
-                s(&study),
-                "--out",
-                s(&out),
-                "--threads",
-                "1",
-                "--checkpoint-after",
-                "0",
-            ],
-        );
+        let mut child = spawn_checkpointed_run(tmp.path(), &study, &out);
         wait_for(&mut child, name, || chunk_count(&out.join("chunks")) >= 2);
         // SAFETY: signalling the child this test spawned.
         assert_eq!(unsafe { libc::kill(child.id() as i32, sig) }, 0);
