@@ -189,6 +189,14 @@ pub trait Model: Send + Sync {
         let _ = (x, output, value);
         None
     }
+    /// Whether `implausible` can give a reason for output `output` at all: a run asks
+    /// `implausible` about every ok row of the outputs for which this is true, and skips
+    /// the others. The default, `true`, is right for any model; a model that checks a few
+    /// outputs names them and saves the calls.
+    fn checks_plausibility(&self, output: usize) -> bool {
+        let _ = output;
+        true
+    }
 }
 
 /// Seed a vector of duals with derivative direction `k`.

@@ -582,8 +582,11 @@ impl Model for PaperModel {
         ]
     }
 
+    fn checks_plausibility(&self, output: usize) -> bool {
+        matches!(output, out::P | out::V | out::F_X)
+    }
     fn implausible(&self, x: &[f64], output: usize, value: f64) -> Option<&'static str> {
-        (matches!(output, out::P | out::V | out::F_X) && value < 0.0 && x[idx::S] >= 0.0).then_some(
+        (self.checks_plausibility(output) && value < 0.0 && x[idx::S] >= 0.0).then_some(
             "negative under a driving slip (s >= 0): the net force opposes the drive, so p(T) = F_x·T²/(2m) has the rover move backwards under its own drive, which no real rover does (it would stall); the fixed-slip propagation of Eq. 1 cannot represent that",
         )
     }
@@ -685,6 +688,31 @@ mod tests {
             ..model_opts.clone()
         });
         eval(&m, x)
+    }
+
+    /// `checks_plausibility` names every output `implausible` can flag: for the others it
+    /// gives no reason whatever the value and slip (a run skips asking about them).
+    #[test]
+    fn only_the_checked_outputs_can_be_implausible() {
+        let m = PaperModel::new(PaperOptions::default());
+        let mut flagged = Vec::new();
+        for k in 0..OUTPUTS.len() {
+            for s in [-0.2, 0.0, 0.2] {
+                let mut x = REFERENCE;
+                x[idx::S] = s;
+                for y in [-1e3, -1e-9, 0.0, 1e-9, 1e3] {
+                    if m.implausible(&x, k, y).is_some() {
+                        assert!(
+                            m.checks_plausibility(k),
+                            "output {k} flagged but not checked"
+                        );
+                        flagged.push(k);
+                    }
+                }
+            }
+        }
+        flagged.dedup();
+        assert_eq!(flagged, vec![out::P, out::V, out::F_X]);
     }
 
     #[test]

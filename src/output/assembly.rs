@@ -684,6 +684,12 @@ impl<'a> Assembly<'a> {
     fn count(&self, ch: &ChunkResult) -> Tally {
         let mut t = Tally::default();
         let mut found: Vec<Option<Implausible>> = vec![None; self.study.outputs.len()];
+        // The kept outputs the model checks at all, as (column, model output).
+        let checked: Vec<(usize, usize)> = (self.study.outputs.iter().copied().enumerate())
+            .filter(|&(_, k)| self.model.checks_plausibility(k))
+            .collect();
+        // Row r's parameters: the base values, with the chunk's columns set per row (the
+        // same columns in every row, so the others stay the base values).
         let mut x = self.study.base.values.clone();
         for (r, s) in ch.status.iter().enumerate() {
             if *s != crate::runner::STATUS_OK {
@@ -691,8 +697,13 @@ impl<'a> Assembly<'a> {
                 continue;
             }
             t.valid += 1;
-            ch.row_into(r, &self.study.base.values, &mut x);
-            for (o, &k) in self.study.outputs.iter().enumerate() {
+            if checked.is_empty() {
+                continue;
+            }
+            for (&p, col) in ch.param_index.iter().zip(&ch.params) {
+                x[p] = col[r];
+            }
+            for &(o, k) in &checked {
                 let Some(y) = ch.outputs[o][r] else { continue };
                 if let Some(reason) = self.model.implausible(&x, k, y) {
                     let e = found[o].get_or_insert(Implausible {
