@@ -35,11 +35,12 @@ fn main() {
 
 /// The release binary on Linux (issue 12, "≤ 40 MB"): its DWARF (grouser's line tables
 /// and std's precompiled debug info, 22 MB) compressed with zlib, which std's backtraces,
-/// gdb, perf and addr2line read; and the local symbols discarded (6.7 MB of names of
-/// functions that the linker made local: a backtrace names grouser's and std's frames
-/// from their DWARF, with file and line, and dependencies' frames not at all). For `perf`
-/// with every function named, build with `GROUSER_KEEP_SYMBOLS=1`. Bins only: tests and
-/// benches link as before.
+/// gdb, perf and addr2line read (not zstd: std's backtraces cannot); and the objects'
+/// local symbols discarded (52,000 of 81,000 symbols, 1.6 MB: labels of exception
+/// tables and constants, and functions private to one codegen unit). A backtrace still
+/// names grouser's and std's frames from their DWARF, with file and line; a dependency's
+/// function private to its codegen unit loses its name. For `perf` with every function
+/// named, build with `GROUSER_KEEP_SYMBOLS=1`. Bins only: tests and benches link as before.
 fn link_args() {
     println!("cargo:rerun-if-env-changed=GROUSER_KEEP_SYMBOLS");
     let linux = std::env::var("CARGO_CFG_TARGET_OS").is_ok_and(|os| os == "linux");
