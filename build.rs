@@ -10,10 +10,19 @@
 use std::path::Path;
 use std::process::Command;
 
+/// The package's folder, as cargo sets it when it runs this script (not `env!` at the
+/// script's compile time: a target folder moved to another checkout would run the old
+/// checkout's git, or none).
+fn manifest_dir() -> std::path::PathBuf {
+    std::env::var_os("CARGO_MANIFEST_DIR")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| ".".into())
+}
+
 fn git(args: &[&str]) -> Option<String> {
     let out = Command::new("git")
         .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .current_dir(manifest_dir())
         .output()
         .ok()?;
     if !out.status.success() {
@@ -58,7 +67,7 @@ fn link_args() {
 fn from_git() -> Option<String> {
     // Only a repository whose top level is this package counts (not a parent folder's).
     let top = git(&["rev-parse", "--show-toplevel"])?;
-    let here = Path::new(env!("CARGO_MANIFEST_DIR")).canonicalize().ok()?;
+    let here = manifest_dir().canonicalize().ok()?;
     if Path::new(&top).canonicalize().ok()? != here {
         return None;
     }
