@@ -1733,3 +1733,36 @@ fn completions_and_man_page_print_and_a_closed_pipe_is_not_a_panic() {
         assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
     }
 }
+
+/// `--version` names the commit the binary was built from: in a git checkout of this
+/// package, the checkout's HEAD (with `-dirty` for uncommitted changes), taken when cargo
+/// runs the build script in this checkout.
+#[test]
+fn version_names_the_checkouts_commit() {
+    let tmp = TempDir::new("version");
+    let o = grouser(tmp.path(), &["--version"]);
+    expect_code(&o, 0, "--version");
+    let v = stdout(&o);
+    let git = |args: &[&str]| {
+        Command::new("git")
+            .args(args)
+            .current_dir(root())
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    };
+    let top = git(&["rev-parse", "--show-toplevel"]);
+    let here = root().canonicalize().unwrap();
+    match (top, git(&["rev-parse", "--short=12", "HEAD"])) {
+        (Some(top), Some(head)) if Path::new(&top).canonicalize().unwrap() == here => {
+            assert!(
+                v.contains(&format!("(commit {head}")),
+                "{v} is not built from {head}"
+            );
+        }
+        // Not a git checkout of this package (a source tarball): the commit is unknown
+        // unless the packager set GROUSER_GIT_COMMIT.
+        _ => assert!(v.starts_with("grouser "), "{v}"),
+    }
+}
