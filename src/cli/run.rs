@@ -62,10 +62,10 @@ pub(super) struct RunArgs {
     /// chunks, they are what `grouser merge` reads).
     #[arg(long)]
     pub keep_chunks: bool,
-    /// Write checkpoints only for the chunks completed after the run's first SECONDS
-    /// (default 30): a run that ends sooner writes every row once, into its final files,
-    /// and a crash loses at most that much work, which the rerun recomputes. 0
-    /// checkpoints every chunk, as do --keep-chunks and --shard.
+    /// Write checkpoints only for the chunks completed after the run's first SECONDS: a
+    /// run that ends sooner writes every row once, into its final files, and a crash
+    /// loses at most that much work, which the rerun recomputes. 0 checkpoints every
+    /// chunk, as do --keep-chunks and --shard.
     #[arg(long, value_name = "SECONDS", default_value_t = DEFAULT_CHECKPOINT_AFTER,
           value_parser = clap::value_parser!(u64).range(0..=MAX_CHECKPOINT_AFTER))]
     pub checkpoint_after: u64,
