@@ -42,13 +42,17 @@ fn main() {
     link_args();
 }
 
-/// The release binary on Linux (issue 12, "≤ 40 MB"): its DWARF (grouser's line tables
-/// and std's precompiled debug info, 22 MB) compressed with zlib, which std's backtraces,
+/// The release binary on Linux (issue 12, "≤ 40 MB"; the profile's
+/// `split-debuginfo = "packed"` puts grouser's debug info into `grouser.dwp` beside it, but
+/// for its line tables): the DWARF left in it (those line tables, the split units'
+/// skeletons and std's precompiled debug info) compressed with zlib, which std's backtraces,
 /// gdb, perf and addr2line read (not zstd: std's backtraces cannot); and the objects'
 /// local symbols discarded (52,000 of 81,000 symbols, 1.6 MB: labels of exception
 /// tables and constants, and functions private to one codegen unit). A backtrace still
-/// names grouser's and std's frames from their DWARF, with file and line; a dependency's
-/// function private to its codegen unit loses its name. For `perf` with every function
+/// names grouser's frames (inlined ones too, from the .dwp) and std's, with file and line;
+/// a copy of the binary without its .dwp keeps file and line, and names only the frames
+/// the symbol table has; a dependency's function private to its codegen unit loses its
+/// name. For `perf` with every function
 /// named, build with `GROUSER_KEEP_SYMBOLS=1`. Bins only: tests and benches link as before.
 fn link_args() {
     println!("cargo:rerun-if-env-changed=GROUSER_KEEP_SYMBOLS");
@@ -58,6 +62,8 @@ fn link_args() {
         return;
     }
     println!("cargo:rustc-link-arg-bins=-Wl,--compress-debug-sections=zlib");
+    // lld's -O2 also merges strings that are the tail of another (0.25 MB of names).
+    println!("cargo:rustc-link-arg-bins=-Wl,-O2");
     let keep = std::env::var("GROUSER_KEEP_SYMBOLS").is_ok_and(|v| !v.is_empty() && v != "0");
     if !keep {
         println!("cargo:rustc-link-arg-bins=-Wl,--discard-all");
