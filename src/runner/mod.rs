@@ -213,7 +213,8 @@ fn evaluate_batched(
 ) {
     let np = study.registry.len();
     let all_out = model.outputs().len();
-    let mut u = vec![0.0; design.dim()];
+    let d = design.dim();
+    let mut us = vec![0.0; BATCH * d];
     let mut x = vec![0.0; np];
     let mut xs = Vec::with_capacity(BATCH * np);
     let mut ys = vec![0.0; BATCH * all_out];
@@ -224,10 +225,11 @@ fn evaluate_batched(
         let end = rows.end.min(start + BATCH as u64);
         xs.clear();
         mapped.clear();
-        for i in start..end {
-            design.point(i, &mut u);
+        let us = &mut us[..(end - start) as usize * d];
+        design.points(start, us);
+        for (i, u) in (start..end).zip(us.chunks_exact(d)) {
             res.block.push(design.block(i));
-            let m = study.point(&u, &mut x);
+            let m = study.point(u, &mut x);
             res.push_params(&x);
             if m.is_ok() {
                 xs.extend_from_slice(&x);

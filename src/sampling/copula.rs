@@ -175,6 +175,12 @@ impl Design for CopulaDesign {
         self.inner.point(index, out);
         self.copula.apply(out);
     }
+    fn points(&self, start: u64, out: &mut [f64]) {
+        self.inner.points(start, out);
+        for row in out.chunks_exact_mut(self.dim()) {
+            self.copula.apply(row);
+        }
+    }
     fn block(&self, index: u64) -> Block {
         self.inner.block(index)
     }
@@ -218,6 +224,22 @@ mod tests {
                 assert!(min_eigenvalue < 0.0, "{min_eigenvalue}")
             }
             other => panic!("{other}"),
+        }
+    }
+
+    #[test]
+    fn a_copula_designs_run_of_rows_is_its_rows_one_by_one() {
+        let r = vec![vec![1.0, 0.5], vec![0.5, 1.0]];
+        let design = CopulaDesign {
+            inner: Box::new(MonteCarlo::new(100, 3, 5).unwrap()),
+            copula: GaussianCopula::new(vec![0, 2], r).unwrap(),
+        };
+        let mut run = vec![0.0; 37 * 3];
+        design.points(9, &mut run);
+        for (k, row) in run.chunks_exact(3).enumerate() {
+            let mut want = [0.0; 3];
+            design.point(9 + k as u64, &mut want);
+            assert_eq!(row, want, "row {}", 9 + k);
         }
     }
 

@@ -149,6 +149,19 @@ pub trait Design: Sync + Send {
     fn dim(&self) -> usize;
     /// Writes row `index` into `out`. Panics if `index >= len()` or `out.len() != dim()`.
     fn point(&self, index: u64, out: &mut [f64]);
+    /// Writes rows `start ..` into `out`, `dim()` values each, one after the other: the
+    /// values [`point`](Design::point) gives row by row (a design may compute them
+    /// faster together). Panics if `out.len()` is not a multiple of `dim()` or the rows
+    /// pass `len()`.
+    fn points(&self, start: u64, out: &mut [f64]) {
+        assert!(
+            out.len().is_multiple_of(self.dim()),
+            "whole rows of dim() values"
+        );
+        for (k, row) in out.chunks_exact_mut(self.dim()).enumerate() {
+            self.point(start + k as u64, row);
+        }
+    }
     /// Block of row `index`.
     fn block(&self, index: u64) -> Block;
     /// Stable design name.
@@ -179,7 +192,7 @@ fn nonzero(what: &'static str, v: u64) -> Result<(), DesignError> {
 }
 
 /// `((w >> 12) + 1/2) / 2^52`: in `[2^-53, 1 - 2^-53]`, exact.
-#[inline]
+#[inline(always)]
 fn open_uniform(w: u64) -> f64 {
     const SCALE: f64 = 1.0 / (1u64 << 52) as f64;
     ((w >> 12) as f64 + 0.5) * SCALE
@@ -216,6 +229,8 @@ pub struct MonteCarlo {
     n: u64,
     d: usize,
     seed: u64,
+    /// The key of `ChaCha8Rng::seed_from_u64(seed)`, for [`Design::points`].
+    key: [u32; 8],
 }
 
 impl MonteCarlo {
@@ -226,7 +241,8 @@ impl MonteCarlo {
     pub fn new(n: u64, d: usize, seed: u64) -> Result<Self, DesignError> {
         nonzero("n", n)?;
         nonzero("d", d as u64)?;
-        Ok(Self { n, d, seed })
+        let key = super::chacha::key_of_seed(seed);
+        Ok(Self { n, d, seed, key })
     }
 }
 
@@ -244,6 +260,22 @@ impl Design for MonteCarlo {
         for x in out.iter_mut() {
             *x = open_uniform(rng.next_u64());
         }
+    }
+    /// The streams of many rows at once, side by side in SIMD lanes (`chacha.rs`): the
+    /// same words as `point`, without a generator per row.
+    fn points(&self, start: u64, out: &mut [f64]) {
+        assert!(
+            out.len().is_multiple_of(self.d),
+            "whole rows of {} values",
+            self.d
+        );
+        let end = start.checked_add((out.len() / self.d) as u64);
+        assert!(
+            end.is_some_and(|e| e <= self.n),
+            "rows from {start} pass the design's {} rows",
+            self.n
+        );
+        super::chacha::fill_rows(&self.key, start, self.d, out, open_uniform);
     }
     fn block(&self, _index: u64) -> Block {
         Block::Sample
@@ -919,6 +951,43 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn points_of_a_run_of_rows_are_the_rows_one_by_one() {
+        for design in all_designs() {
+            let forward = rows(design.as_ref());
+            let (n, d) = (design.len(), design.dim());
+            // Runs of every length up to 40 at several offsets (the Monte Carlo design
+            // computes up to 16 rows side by side), and the whole design at once.
+            let mut runs: Vec<(u64, u64)> = (1..=40).map(|k| (n % 7, k)).collect();
+            runs.extend([(0, n), (n - 1, 1), (n.saturating_sub(17), 17)]);
+            for (start, k) in runs {
+                let k = k.min(n - start);
+                let mut got = vec![f64::NAN; k as usize * d];
+                design.points(start, &mut got);
+                for (r, row) in got.chunks_exact(d).enumerate() {
+                    let want = &forward[start as usize + r];
+                    let same = row
+                        .iter()
+                        .zip(want)
+                        .all(|(a, b)| a.to_bits() == b.to_bits());
+                    assert!(
+                        same,
+                        "{}: row {} of run {start}+{k}",
+                        design.name(),
+                        start as usize + r
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    #[should_panic(expected = "pass the design's 300 rows")]
+    fn monte_carlo_points_past_the_end_panic() {
+        let mc = MonteCarlo::new(300, 5, 11).unwrap();
+        mc.points(296, &mut [0.0; 25]);
     }
 
     #[test]

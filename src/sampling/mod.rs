@@ -1,5 +1,6 @@
 //! Sampling for sensitivity studies: input distributions and lazy unit-hypercube designs.
 
+mod chacha;
 pub mod copula;
 pub mod cross;
 pub mod designs;
