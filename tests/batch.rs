@@ -79,9 +79,8 @@ allow_outside_domain = true
 "#;
 
 fn bits(c: &ChunkResult) -> Vec<Vec<Option<u64>>> {
-    c.outputs
-        .iter()
-        .map(|col| col.iter().map(|v| v.map(f64::to_bits)).collect())
+    (0..c.outputs.len())
+        .map(|o| c.output(o).map(|v| v.map(f64::to_bits)).collect())
         .collect()
 }
 

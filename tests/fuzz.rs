@@ -397,7 +397,7 @@ fn exercise(path: &Path, bytes: &[u8]) -> bool {
             .map(|j| {
                 chunks
                     .iter()
-                    .flat_map(|c| c.outputs[j].iter().map(|v| v.unwrap_or(f64::NAN)))
+                    .flat_map(|c| c.outputs[j].iter().copied())
                     .collect()
             })
             .collect(),

@@ -20,10 +20,11 @@ use super::files::{TempFile, io_at};
 use super::{ROW_GROUP, arrow_schema_pairs};
 use crate::model::Model;
 use crate::runner::analyze::Implausible;
-use crate::runner::{ChunkResult, ChunkSink, Plan, Trajectory, known_status};
+use crate::runner::{ChunkResult, ChunkSink, Plan, STATUS_OK, Trajectory, known_status};
 use crate::sampling::designs::{Block, Design};
 use crate::study::Study;
 use polars_arrow::array::{Array, DictionaryArray, PrimitiveArray, Utf8ViewArray};
+use polars_arrow::bitmap::Bitmap;
 use polars_arrow::datatypes::{ArrowDataType, ArrowSchema, IntegerType};
 use polars_arrow::record_batch::RecordBatchT;
 use polars_core::prelude::{DataFrame, DataType, PlSmallStr, Schema, SchemaExt};
@@ -222,17 +223,15 @@ impl Columns {
         }
     }
 
-    /// Doubles with nulls (failed rows).
-    fn opt_f64s(&mut self, v: &[Option<f64>]) {
-        match v.first() {
-            Some(&Some(f)) if v.iter().all(|x| x.map(f64::to_bits) == Some(f.to_bits())) => {
-                self.constant(f, v.len())
-            }
-            _ => self.push(
-                PrimitiveArray::<f64>::from_trusted_len_iter(v.iter().copied()).boxed(),
-                Encoding::Plain,
-            ),
+    /// Doubles with nulls where `valid` (the rows that did not fail) is unset; a
+    /// one-entry dictionary when no row failed and every value is the same.
+    fn opt_f64s(&mut self, v: &[f64], valid: Option<&Bitmap>) {
+        if valid.is_none() {
+            return self.f64s(v);
         }
+        let array =
+            PrimitiveArray::<f64>::new(ArrowDataType::Float64, v.to_vec().into(), valid.cloned());
+        self.push(array.boxed(), Encoding::Plain);
     }
 
     fn labels<'s>(&mut self, v: impl Iterator<Item = Option<&'s str>>) {
@@ -252,7 +251,8 @@ pub(crate) struct SampleRows<'a> {
     pub block: &'a [Block],
     /// The study's varying parameters (`Study::varying`), one column each.
     pub params: Vec<&'a [f64]>,
-    pub outputs: Vec<&'a [Option<f64>]>,
+    /// The kept outputs, one column each: NaN in the rows that failed, null in the file.
+    pub outputs: Vec<&'a [f64]>,
     pub status: &'a [&'static str],
     pub reason: &'a [Option<String>],
 }
@@ -316,14 +316,23 @@ impl<'a> SamplesTable<'a> {
         // Block labels: formatted once per distinct block, not once per row.
         let mut keys: HashMap<Block, u32> = HashMap::new();
         let mut names: Vec<String> = Vec::new();
+        let mut last: Option<(Block, u32)> = None;
         let block = rows
             .block
             .iter()
             .map(|b| {
-                Some(*keys.entry(*b).or_insert_with(|| {
+                // Runs of one block (a whole Monte Carlo design) skip the map.
+                if let Some((lb, k)) = last
+                    && lb == *b
+                {
+                    return Some(k);
+                }
+                let k = *keys.entry(*b).or_insert_with(|| {
                     names.push(b.label());
                     names.len() as u32 - 1
-                }))
+                });
+                last = Some((*b, k));
+                Some(k)
             })
             .collect();
         let names: Vec<&str> = names.iter().map(String::as_str).collect();
@@ -336,8 +345,13 @@ impl<'a> SamplesTable<'a> {
                 c.constant(base, n);
             }
         }
+        // The outputs are null exactly in the rows that failed: one mask for all of them.
+        let valid =
+            rows.status.iter().any(|s| *s != STATUS_OK).then(|| {
+                Bitmap::from_trusted_len_iter(rows.status.iter().map(|s| *s == STATUS_OK))
+            });
         for col in &rows.outputs {
-            c.opt_f64s(col);
+            c.opt_f64s(col, valid.as_ref());
         }
         c.labels(rows.status.iter().map(|s| Some(*s)));
         c.labels(rows.reason.iter().map(|r| r.as_deref()));
@@ -406,7 +420,7 @@ struct PendingSamples {
     block: Vec<Block>,
     /// The study's varying parameters (`Study::varying`), one column each.
     params: Vec<Vec<f64>>,
-    outputs: Vec<Vec<Option<f64>>>,
+    outputs: Vec<Vec<f64>>,
     status: Vec<&'static str>,
     reason: Vec<Option<String>>,
 }
@@ -417,12 +431,23 @@ impl PendingSamples {
     }
 
     fn push(&mut self, ch: ChunkResult) {
+        if self.sample.is_empty() {
+            // Room for a row group (or this chunk), so that the columns grow without
+            // being copied; `take` hands a full row group over whole.
+            let cap = ROW_GROUP.max(ch.len());
+            self.sample.reserve(cap);
+            self.block.reserve(cap);
+            self.params = (0..ch.params.len())
+                .map(|_| Vec::with_capacity(cap))
+                .collect();
+            self.outputs = (0..ch.outputs.len())
+                .map(|_| Vec::with_capacity(cap))
+                .collect();
+            self.status.reserve(cap);
+            self.reason.reserve(cap);
+        }
         self.sample.extend(ch.rows.clone());
         self.block.extend(ch.block);
-        if self.params.is_empty() {
-            self.params = vec![Vec::new(); ch.params.len()];
-            self.outputs = vec![Vec::new(); ch.outputs.len()];
-        }
         for (p, c) in self.params.iter_mut().zip(ch.params) {
             p.extend(c);
         }
@@ -435,6 +460,9 @@ impl PendingSamples {
 
     /// Take the first `n` rows.
     fn take(&mut self, n: usize) -> PendingSamples {
+        if n == self.len() {
+            return std::mem::take(self);
+        }
         PendingSamples {
             sample: head(&mut self.sample, n),
             block: head(&mut self.block, n),
@@ -692,7 +720,7 @@ impl<'a> Assembly<'a> {
         // same columns in every row, so the others stay the base values).
         let mut x = self.study.base.values.clone();
         for (r, s) in ch.status.iter().enumerate() {
-            if *s != crate::runner::STATUS_OK {
+            if *s != STATUS_OK {
                 t.failed += 1;
                 continue;
             }
@@ -704,7 +732,7 @@ impl<'a> Assembly<'a> {
                 x[p] = col[r];
             }
             for &(o, k) in &checked {
-                let Some(y) = ch.outputs[o][r] else { continue };
+                let y = ch.outputs[o][r];
                 if let Some(reason) = self.model.implausible(&x, k, y) {
                     let e = found[o].get_or_insert(Implausible {
                         output: self.model.outputs()[k].key.to_string(),
@@ -806,7 +834,10 @@ impl<'a> Assembly<'a> {
             ch.params[j] = f64s(&name)?.into_iter().map(nan_if_null).collect();
         }
         for (o, &k) in self.study.outputs.iter().enumerate() {
-            ch.outputs[o] = f64s(&self.model.outputs()[k].column())?;
+            ch.outputs[o] = f64s(&self.model.outputs()[k].column())?
+                .into_iter()
+                .map(nan_if_null)
+                .collect();
         }
         let strs = |name: &str| -> Result<Vec<Option<String>>, String> {
             let col = frame_column(df, name, "")?

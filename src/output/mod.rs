@@ -403,10 +403,11 @@ pub fn chunk_frame(study: &Study, model: &dyn Model, ch: &ChunkResult) -> io::Re
         let name = study.registry.specs[p].column();
         cols.push(Column::new(name.as_str().into(), v.clone()));
     }
-    for (&k, v) in study.outputs.iter().zip(&ch.outputs) {
+    // A design file's chunk (`runner::sample_chunk`) holds no outputs.
+    for (o, &k) in (0..ch.outputs.len()).zip(&study.outputs) {
         cols.push(Column::new(
             model.outputs()[k].column().as_str().into(),
-            v.clone(),
+            ch.output(o).collect::<Vec<Option<f64>>>(),
         ));
     }
     cols.push(Column::new("status".into(), ch.status.clone()));

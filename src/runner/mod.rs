@@ -48,8 +48,9 @@ pub struct ChunkResult {
     pub param_index: Vec<usize>,
     /// One column per entry of `param_index`.
     pub params: Vec<Vec<f64>>,
-    /// One column per kept output; `None` where the row failed.
-    pub outputs: Vec<Vec<Option<f64>>>,
+    /// One column per kept output; NaN where the row failed (its status is not
+    /// [`STATUS_OK`]), which the files hold as null ([`ChunkResult::output`]).
+    pub outputs: Vec<Vec<f64>>,
     pub status: Vec<&'static str>,
     pub reason: Vec<Option<String>>,
     /// Trajectory records of the ok rows.
@@ -110,9 +111,12 @@ impl ChunkResult {
             index,
             rows,
             block: Vec::with_capacity(len),
-            params: vec![Vec::with_capacity(len); param_index.len()],
+            // Not `vec![Vec::with_capacity(len); k]`: its clones have no capacity.
+            params: (0..param_index.len())
+                .map(|_| Vec::with_capacity(len))
+                .collect(),
             param_index,
-            outputs: vec![Vec::with_capacity(len); n_outputs],
+            outputs: (0..n_outputs).map(|_| Vec::with_capacity(len)).collect(),
             status: Vec::with_capacity(len),
             reason: Vec::with_capacity(len),
             trajectory: Trajectory::default(),
@@ -146,6 +150,15 @@ impl ChunkResult {
         for (&p, col) in self.param_index.iter().zip(&self.params) {
             x[p] = col[r];
         }
+    }
+
+    /// Kept output `o` row by row, `None` where the row failed: the column as the files
+    /// hold it.
+    pub fn output(&self, o: usize) -> impl Iterator<Item = Option<f64>> + '_ {
+        self.outputs[o]
+            .iter()
+            .zip(&self.status)
+            .map(|(&y, s)| (*s == STATUS_OK).then_some(y))
     }
 
     /// Append parameter vector `x`'s held columns.
@@ -187,14 +200,14 @@ fn push_outcome(study: &Study, res: &mut ChunkResult, outcome: Outcome) {
     match outcome {
         Ok(y) => {
             for (col, &k) in res.outputs.iter_mut().zip(&study.outputs) {
-                col.push(Some(y[k]));
+                col.push(y[k]);
             }
             res.status.push(STATUS_OK);
             res.reason.push(None);
         }
         Err((status, reason)) => {
             for col in res.outputs.iter_mut() {
-                col.push(None);
+                col.push(f64::NAN);
             }
             res.status.push(status);
             res.reason.push(Some(reason));
