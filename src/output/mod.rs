@@ -561,10 +561,7 @@ impl ChunkStore for ParquetChunkStore<'_> {
         let mut temps = Vec::new();
         let p = chunk_path(&self.dir, ch.index);
         let mut w = assembly::TableWriter::create(&p, &self.table.columns, None, true)?;
-        w.write(
-            ch.len(),
-            self.table.arrays(&assembly::SampleRows::of(ch)).finish(),
-        )?;
+        w.write(ch.len(), self.table.arrays(assembly::SampleRows::of(ch)))?;
         let mut tmp = w.end()?;
         files.push((name(&p), tmp.written()?));
         temps.push(tmp);
@@ -576,7 +573,7 @@ impl ChunkStore for ParquetChunkStore<'_> {
             if !tr.is_empty() {
                 let times = &self.study.run.trajectory_times;
                 let arrays = assembly::trajectory_arrays(times, &tr.sample, &tr.t, &tr.values);
-                w.write(tr.len(), arrays.finish())?;
+                w.write(tr.len(), arrays)?;
             }
             let mut tmp = w.end()?;
             files.push((name(&p), tmp.written()?));
