@@ -533,13 +533,13 @@ pub(crate) fn trajectory_columns(study: &Study, model: &dyn Model) -> Vec<(Strin
 /// times (by position), the states plain.
 pub(crate) fn trajectory_arrays(
     times: &[f64],
-    sample: &[u64],
+    sample: Cow<[u64]>,
     t: &[f64],
-    values: &[Vec<f64>],
+    values: Vec<Cow<[f64]>>,
 ) -> Columns {
     let mut c = Columns::default();
     c.push(
-        PrimitiveArray::<u64>::from_slice(sample).boxed(),
+        PrimitiveArray::<u64>::from_vec(sample.into_owned()).boxed(),
         Encoding::DeltaBinaryPacked,
     );
     let mut extra: Vec<f64> = Vec::new();
@@ -559,7 +559,7 @@ pub(crate) fn trajectory_arrays(
     dict.extend(extra);
     c.push(dict_f64(keys, dict), Encoding::RleDictionary);
     for col in values {
-        c.f64s(Cow::Borrowed(col));
+        c.f64s(col);
     }
     c
 }
@@ -926,12 +926,14 @@ impl<'a> Assembly<'a> {
 
     fn write_traj(&self, st: &mut State, p: PendingTraj) -> io::Result<()> {
         let times = &self.study.run.trajectory_times;
-        let cols = trajectory_arrays(times, &p.sample, &p.t, &p.values);
+        let n = p.sample.len();
+        let values = p.values.into_iter().map(Cow::Owned).collect();
+        let cols = trajectory_arrays(times, Cow::Owned(p.sample), &p.t, values);
         let w = st
             .traj
             .as_mut()
             .expect("trajectory writer open until finish");
-        w.write(p.sample.len(), cols)
+        w.write(n, cols)
     }
 
     /// Read chunk `c` from its checkpoint files (verified against its commit record).

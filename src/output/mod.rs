@@ -26,6 +26,7 @@ use checkpoint::{ChunkRecord, Expected, chunk_path, record_path, traj_path};
 use files::{TempFile, io_at, io_kind_at};
 use polars_core::prelude::*;
 use polars_io::prelude::*;
+use std::borrow::Cow;
 use std::collections::BTreeSet;
 use std::fs::{self, File};
 use std::io;
@@ -572,7 +573,13 @@ impl ChunkStore for ParquetChunkStore<'_> {
             let tr = &ch.trajectory;
             if !tr.is_empty() {
                 let times = &self.study.run.trajectory_times;
-                let arrays = assembly::trajectory_arrays(times, &tr.sample, &tr.t, &tr.values);
+                let values = tr
+                    .values
+                    .iter()
+                    .map(|v| Cow::Borrowed(v.as_slice()))
+                    .collect();
+                let arrays =
+                    assembly::trajectory_arrays(times, Cow::Borrowed(&tr.sample), &tr.t, values);
                 w.write(tr.len(), arrays)?;
             }
             let mut tmp = w.end()?;
