@@ -18,6 +18,7 @@ pub mod summary;
 pub mod table;
 pub mod tables;
 pub mod timeline;
+mod writer;
 
 use crate::model::Model;
 use crate::runner::{ChunkResult, ChunkStore, Plan};

@@ -958,8 +958,9 @@ mod tests {
         for design in all_designs() {
             let forward = rows(design.as_ref());
             let (n, d) = (design.len(), design.dim());
-            // Runs of every length up to 40 at several offsets (the Monte Carlo design
-            // computes up to 16 rows side by side), and the whole design at once.
+            // Runs of every length up to 40 from row n mod 7 (the Monte Carlo design
+            // computes up to 16 rows side by side), the last row, the last 17 rows, and
+            // the whole design at once.
             let mut runs: Vec<(u64, u64)> = (1..=40).map(|k| (n % 7, k)).collect();
             runs.extend([(0, n), (n - 1, 1), (n.saturating_sub(17), 17)]);
             for (start, k) in runs {
