@@ -189,6 +189,30 @@ pub trait Model: Send + Sync {
         let _ = (x, output, value);
         None
     }
+    /// `implausible` over one output column: calls `found(r, reason)`, in ascending `r`, for
+    /// every ok row `r` (`ok[r]`) whose value `values[r]` of output `output` is implausible.
+    /// `row(r, x)` puts row `r`'s parameters into `x` (a whole parameter vector the caller
+    /// owns). The default asks `implausible` about every ok row; a model whose check
+    /// depends on the value first overrides it to skip rows by value alone. Same results
+    /// either way.
+    fn implausible_column(
+        &self,
+        output: usize,
+        values: &[f64],
+        ok: &[bool],
+        x: &mut [f64],
+        row: &dyn Fn(usize, &mut [f64]),
+        found: &mut dyn FnMut(usize, &'static str),
+    ) {
+        for (r, (&y, &ok)) in values.iter().zip(ok).enumerate() {
+            if ok {
+                row(r, x);
+                if let Some(why) = self.implausible(x, output, y) {
+                    found(r, why);
+                }
+            }
+        }
+    }
     /// Whether `implausible` can give a reason for output `output` at all: a run asks
     /// `implausible` about every ok row of the outputs for which this is true, and skips
     /// the others. The default, `true`, is right for any model; a model that checks a few

@@ -590,6 +590,28 @@ impl Model for PaperModel {
             "negative under a driving slip (s >= 0): the net force opposes the drive, so p(T) = F_x·T²/(2m) has the rover move backwards under its own drive, which no real rover does (it would stall); the fixed-slip propagation of Eq. 1 cannot represent that",
         )
     }
+    fn implausible_column(
+        &self,
+        output: usize,
+        values: &[f64],
+        ok: &[bool],
+        x: &mut [f64],
+        row: &dyn Fn(usize, &mut [f64]),
+        found: &mut dyn FnMut(usize, &'static str),
+    ) {
+        if !self.checks_plausibility(output) {
+            return;
+        }
+        // Only a negative value can be implausible: the parameters of those rows alone.
+        for (r, (&y, &ok)) in values.iter().zip(ok).enumerate() {
+            if ok && y < 0.0 {
+                row(r, x);
+                if let Some(why) = self.implausible(x, output, y) {
+                    found(r, why);
+                }
+            }
+        }
+    }
 }
 
 // ---------------------------------------------------------------------------------------
@@ -688,6 +710,49 @@ mod tests {
             ..model_opts.clone()
         });
         eval(&m, x)
+    }
+
+    /// The column check skips rows by value alone and finds exactly the rows that asking
+    /// `implausible` about every ok row finds (the trait's default), with their reasons.
+    #[test]
+    fn the_column_check_finds_what_the_row_check_finds() {
+        let m = PaperModel::new(PaperOptions::default());
+        let values = [
+            -1e3,
+            -1e-300,
+            -0.0,
+            0.0,
+            2.5,
+            f64::NAN,
+            -7.0,
+            f64::NEG_INFINITY,
+            1.0,
+        ];
+        let slips = [0.2, 0.0, -0.1, 0.3, 0.2, 0.1, -0.0, -0.3, 0.2];
+        let ok = [true, true, true, true, true, true, false, true, true];
+        let row = |r: usize, x: &mut [f64]| x[idx::S] = slips[r];
+        for k in 0..OUTPUTS.len() {
+            let mut by_rows = Vec::new();
+            for (r, &y) in values.iter().enumerate() {
+                let mut x = REFERENCE;
+                row(r, &mut x);
+                if let (true, Some(why)) = (ok[r], m.implausible(&x, k, y)) {
+                    by_rows.push((r, why));
+                }
+            }
+            let mut by_column = Vec::new();
+            let mut x = REFERENCE;
+            m.implausible_column(k, &values, &ok, &mut x, &row, &mut |r, why| {
+                by_column.push((r, why))
+            });
+            assert_eq!(by_column, by_rows, "output {k}");
+            if m.checks_plausibility(k) {
+                // -1e3 at s = 0.2 and -1e-300 at s = 0 (-0.0 is not negative; row 6
+                // failed; -inf at s = -0.3 is under braking).
+                let rows: Vec<usize> = by_rows.iter().map(|&(r, _)| r).collect();
+                assert_eq!(rows, [0, 1], "output {k}");
+            }
+        }
     }
 
     /// `checks_plausibility` names every output `implausible` can flag: for the others it

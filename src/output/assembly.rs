@@ -111,36 +111,20 @@ impl<'a> SamplesTable<'a> {
         let n = rows.len();
         let mut c = Columns::default();
         c.ids((rows.first..rows.first + n as u64).collect());
-        // Block labels: formatted once per distinct block, not once per row.
-        let mut keys: HashMap<Block, u32> = HashMap::new();
-        let mut names: Vec<String> = Vec::new();
-        let mut last: Option<(Block, u32)> = None;
-        let block = rows
-            .block
-            .iter()
-            .map(|b| {
-                // Runs of one block (a whole Monte Carlo design) skip the map.
-                if let Some((lb, k)) = last
-                    && lb == *b
-                {
-                    return Some(k);
-                }
-                let k = *keys.entry(*b).or_insert_with(|| {
-                    names.push(b.label());
-                    names.len() as u32 - 1
-                });
-                last = Some((*b, k));
-                Some(k)
-            })
-            .collect();
-        let names: Vec<&str> = names.iter().map(String::as_str).collect();
-        c.push(dict_str(block, &names), Encoding::RleDictionary);
+        // One block in every row (a whole Monte Carlo design): a constant column.
+        if let Some(b0) = rows.block.first()
+            && rows.block.iter().all(|b| b == b0)
+        {
+            c.constant_label(Some(&b0.label()));
+        } else {
+            c.push(block_array(rows.block), Encoding::RleDictionary);
+        }
         let mut varied = rows.params.into_iter();
         for (q, &base) in self.study.base.values.iter().enumerate() {
             if self.varying.contains(&q) {
                 c.f64s(varied.next().expect("one column per varying parameter"));
             } else if self.all_params {
-                c.constant(base, n);
+                c.constant(base);
             }
         }
         // The outputs are null exactly in the rows that failed: one mask for all of them.
@@ -155,6 +139,33 @@ impl<'a> SamplesTable<'a> {
         c.labels(rows.reason.iter().map(|r| r.as_deref()));
         c
     }
+}
+
+/// The `block` column of rows with more than one block: labels formatted once per
+/// distinct block, not once per row.
+fn block_array(blocks: &[Block]) -> Box<dyn polars_arrow::array::Array> {
+    let mut keys: HashMap<Block, u32> = HashMap::new();
+    let mut names: Vec<String> = Vec::new();
+    let mut last: Option<(Block, u32)> = None;
+    let block = blocks
+        .iter()
+        .map(|b| {
+            // Runs of one block (a Saltelli matrix) skip the map.
+            if let Some((lb, k)) = last
+                && lb == *b
+            {
+                return Some(k);
+            }
+            let k = *keys.entry(*b).or_insert_with(|| {
+                names.push(b.label());
+                names.len() as u32 - 1
+            });
+            last = Some((*b, k));
+            Some(k)
+        })
+        .collect();
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
+    dict_str(block, &names)
 }
 
 /// The columns of a trajectory table: `sample`, `t_s` and the study's trajectory columns.
@@ -508,42 +519,41 @@ impl<'a> Assembly<'a> {
     /// Count the chunk's failures and the rows the model calls physically impossible
     /// (before taking the lock for a chunk that arrives from a worker: in parallel).
     fn count(&self, ch: &ChunkResult) -> Tally {
-        let mut t = Tally::default();
-        let mut found: Vec<Option<Implausible>> = vec![None; self.study.outputs.len()];
-        // The kept outputs the model checks at all, as (column, model output).
-        let checked: Vec<(usize, usize)> = (self.study.outputs.iter().copied().enumerate())
-            .filter(|&(_, k)| self.model.checks_plausibility(k))
-            .collect();
+        let ok: Vec<bool> = ch.status.iter().map(|s| *s == STATUS_OK).collect();
+        let valid = ok.iter().filter(|&&k| k).count() as u64;
+        let mut t = Tally {
+            valid,
+            failed: ok.len() as u64 - valid,
+            ..Tally::default()
+        };
         // Row r's parameters: the base values, with the chunk's columns set per row (the
         // same columns in every row, so the others stay the base values).
         let mut x = self.study.base.values.clone();
-        for (r, s) in ch.status.iter().enumerate() {
-            if *s != STATUS_OK {
-                t.failed += 1;
-                continue;
-            }
-            t.valid += 1;
-            if checked.is_empty() {
-                continue;
-            }
+        let row = |r: usize, x: &mut [f64]| {
             for (&p, col) in ch.param_index.iter().zip(&ch.params) {
                 x[p] = col[r];
             }
-            for &(o, k) in &checked {
-                let y = ch.outputs[o][r];
-                if let Some(reason) = self.model.implausible(&x, k, y) {
-                    let e = found[o].get_or_insert(Implausible {
-                        output: self.model.outputs()[k].key.to_string(),
-                        rows: 0,
-                        of: 0,
-                        first_row: ch.rows.start + r as u64,
-                        reason,
-                    });
-                    e.rows += 1;
-                }
+        };
+        // The kept outputs the model checks at all, column by column.
+        for (o, &k) in self.study.outputs.iter().enumerate() {
+            if !self.model.checks_plausibility(k) {
+                continue;
             }
+            let mut found: Option<Implausible> = None;
+            self.model
+                .implausible_column(k, &ch.outputs[o], &ok, &mut x, &row, &mut |r, why| {
+                    found
+                        .get_or_insert(Implausible {
+                            output: self.model.outputs()[k].key.to_string(),
+                            rows: 0,
+                            of: 0,
+                            first_row: ch.rows.start + r as u64,
+                            reason: why,
+                        })
+                        .rows += 1;
+                });
+            t.implausible.extend(found);
         }
-        t.implausible = found.into_iter().flatten().collect();
         t
     }
 

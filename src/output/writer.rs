@@ -7,7 +7,7 @@ use super::files::{TempFile, io_at};
 use polars_arrow::array::{Array, DictionaryArray, PrimitiveArray, Utf8ViewArray};
 use polars_arrow::bitmap::Bitmap;
 use polars_arrow::datatypes::{ArrowDataType, ArrowSchema, IntegerType};
-use polars_arrow::record_batch::RecordBatchT;
+
 use polars_core::prelude::PolarsError;
 use polars_core::prelude::{DataType, PlSmallStr, Schema, SchemaExt};
 use polars_parquet::parquet::CowBuffer;
@@ -32,10 +32,11 @@ pub(crate) struct TableWriter {
     options: WriteOptions,
     kv: Option<Vec<KeyValue>>,
     path: PathBuf,
-    /// The encoded pages of the constant columns, by (column, value bits, rows): every
-    /// full row group of a constant column has the same pages, so polars encodes each
-    /// one once (its keys, their runs and statistics) and later row groups get copies.
-    constant_pages: HashMap<(usize, u64, usize), Vec<Page>>,
+    /// The encoded pages of the constant columns, by (column, value, rows): every full
+    /// row group of a constant column has the same pages, so its array is built and
+    /// polars encodes it once (its keys, their runs and statistics); later row groups
+    /// get copies and never build theirs.
+    constant_pages: HashMap<(usize, Constant, usize), Vec<Page>>,
 }
 
 impl TableWriter {
@@ -99,13 +100,23 @@ impl TableWriter {
     /// Write one row group of `rows` rows: one array and one encoding per column (what
     /// polars' `row_group_iter` does, with the constant columns' pages reused).
     pub(crate) fn write(&mut self, rows: usize, cols: Columns) -> io::Result<()> {
-        let batch = RecordBatchT::try_new(rows, self.schema.clone(), cols.arrays)
-            .map_err(|e| self.error(e))?;
+        // `RecordBatchT::try_new`'s checks, for the columns that are arrays already.
+        if cols.slots.len() != self.schema.len() {
+            return Err(self.error("RecordBatch requires an equal number of fields and arrays"));
+        }
+        if cols.slots.iter().any(|s| match s {
+            Slot::Array(a) => a.len() != rows,
+            Slot::Constant(_) => false,
+        }) {
+            return Err(
+                self.error("RecordBatch requires all its arrays to have an equal number of rows")
+            );
+        }
         let fields = self.file.parquet_schema().fields().to_vec();
         let options = self.options;
         let mut columns = Vec::with_capacity(fields.len());
-        for (i, ((array, type_), encoding)) in batch
-            .into_arrays()
+        for (i, ((slot, type_), encoding)) in cols
+            .slots
             .into_iter()
             .zip(fields)
             .zip(&cols.encodings)
@@ -120,34 +131,41 @@ impl TableWriter {
                 let leaf = leaves.pop().expect("one leaf");
                 leaf.collect::<Result<Vec<Page>, _>>().map_err(error)
             };
-            // A plain double column without nulls or NaN: its min/max statistics from
-            // `min_max` (vectorised) instead of polars' scalar pass, the same bytes.
-            let range = (options.statistics.min_value && options.statistics.max_value)
-                .then(|| array.as_any().downcast_ref::<PrimitiveArray<f64>>())
-                .flatten()
-                .filter(|a| a.validity().is_none() && *encoding == [Encoding::Plain])
-                .and_then(|a| min_max(a.values()));
-            let pages = match (cols.constant[i], range) {
-                (_, Some((lo, hi))) => {
-                    let mut o = options;
-                    o.statistics.min_value = false;
-                    o.statistics.max_value = false;
-                    let pages = encode(array.clone(), o)?;
-                    match <[Page; 1]>::try_from(pages).map(|[p]| with_min_max(p, lo, hi)) {
-                        Ok(Some(page)) => vec![page],
-                        // More than one page, or not the page expected: polars' way.
-                        _ => encode(array, options)?,
+            let pages = match slot {
+                Slot::Constant(c) => match self.constant_pages.entry((i, c, rows)) {
+                    Entry::Occupied(e) => e.get().iter().map(copy_page).collect(),
+                    Entry::Vacant(e) => {
+                        let array = e.key().1.array(rows);
+                        e.insert(encode(array, options)?)
+                            .iter()
+                            .map(copy_page)
+                            .collect()
+                    }
+                },
+                Slot::Array(array) => {
+                    // A plain double column without nulls or NaN: its min/max statistics
+                    // from `min_max` (vectorised) instead of polars' scalar pass, the same
+                    // bytes.
+                    let range = (options.statistics.min_value && options.statistics.max_value)
+                        .then(|| array.as_any().downcast_ref::<PrimitiveArray<f64>>())
+                        .flatten()
+                        .filter(|a| a.validity().is_none() && *encoding == [Encoding::Plain])
+                        .and_then(|a| min_max(a.values()));
+                    match range {
+                        Some((lo, hi)) => {
+                            let mut o = options;
+                            o.statistics.min_value = false;
+                            o.statistics.max_value = false;
+                            let pages = encode(array.clone(), o)?;
+                            match <[Page; 1]>::try_from(pages).map(|[p]| with_min_max(p, lo, hi)) {
+                                Ok(Some(page)) => vec![page],
+                                // More than one page, or not the page expected: polars' way.
+                                _ => encode(array, options)?,
+                            }
+                        }
+                        None => encode(array, options)?,
                     }
                 }
-                (Some(bits), None) => match self.constant_pages.entry((i, bits, rows)) {
-                    Entry::Occupied(e) => e.get().iter().map(copy_page).collect(),
-                    Entry::Vacant(e) => e
-                        .insert(encode(array, options)?)
-                        .iter()
-                        .map(copy_page)
-                        .collect(),
-                },
-                (None, None) => encode(array, options)?,
             };
             let pages = DynIter::new(pages.into_iter().map(Ok));
             let compressed = Compressor::new(pages, options.compression, vec![])
@@ -254,10 +272,7 @@ pub(super) fn dict_str(keys: Vec<Option<u32>>, values: &[&str]) -> Box<dyn Array
 }
 
 pub(super) fn dict_f64(keys: Vec<u32>, values: Vec<f64>) -> Box<dyn Array> {
-    dict_f64_keys(PrimitiveArray::<u32>::from_vec(keys), values)
-}
-
-fn dict_f64_keys(keys: PrimitiveArray<u32>, values: Vec<f64>) -> Box<dyn Array> {
+    let keys = PrimitiveArray::<u32>::from_vec(keys);
     let values = PrimitiveArray::<f64>::from_vec(values).boxed();
     let dtype =
         ArrowDataType::Dictionary(IntegerType::UInt32, Box::new(ArrowDataType::Float64), false);
@@ -290,22 +305,45 @@ impl Labels {
     }
 }
 
+/// A column of one row group holding one value in every row, built into its array only
+/// when the writer has not encoded the same column before (`TableWriter::write`).
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub(crate) enum Constant {
+    /// A double (its bits): a one-entry dictionary.
+    F64(u64),
+    /// A label, or null in every row: a string dictionary of that label (none for nulls).
+    Label(Option<String>),
+}
+
+impl Constant {
+    /// The array of `rows` rows: the array the eager columns would hold
+    /// (`Columns::f64s` of equal values, `Columns::labels` of equal labels).
+    fn array(&self, rows: usize) -> Box<dyn Array> {
+        match self {
+            Constant::F64(bits) => dict_f64(vec![0; rows], vec![f64::from_bits(*bits)]),
+            Constant::Label(Some(s)) => dict_str(vec![Some(0); rows], &[s]),
+            Constant::Label(None) => dict_str(vec![None; rows], &[]),
+        }
+    }
+}
+
+/// One column of a row group: its array, or the value of a constant column.
+enum Slot {
+    Array(Box<dyn Array>),
+    Constant(Constant),
+}
+
 /// The arrays and encodings of one row group, column by column.
 #[derive(Default)]
 pub(crate) struct Columns {
-    arrays: Vec<Box<dyn Array>>,
+    slots: Vec<Slot>,
     encodings: Vec<Vec<Encoding>>,
-    /// Per column, the value's bits where every row holds that one value (`constant`).
-    constant: Vec<Option<u64>>,
-    /// The keys of the constant columns (all zero), shared by all of them.
-    zeros: Option<PrimitiveArray<u32>>,
 }
 
 impl Columns {
     pub(super) fn push(&mut self, a: Box<dyn Array>, e: Encoding) {
-        self.arrays.push(a);
+        self.slots.push(Slot::Array(a));
         self.encodings.push(vec![e]);
-        self.constant.push(None);
     }
 
     /// Consecutive sample ids, delta-encoded (a few bytes per page).
@@ -317,16 +355,17 @@ impl Columns {
     }
 
     /// A column of one value: a one-entry dictionary.
-    pub(super) fn constant(&mut self, v: f64, n: usize) {
-        let zeros = match &self.zeros {
-            Some(z) if z.len() == n => z.clone(),
-            _ => self
-                .zeros
-                .insert(PrimitiveArray::from_vec(vec![0; n]))
-                .clone(),
-        };
-        self.push(dict_f64_keys(zeros, vec![v]), Encoding::RleDictionary);
-        *self.constant.last_mut().expect("just pushed") = Some(v.to_bits());
+    pub(super) fn constant(&mut self, v: f64) {
+        self.slots.push(Slot::Constant(Constant::F64(v.to_bits())));
+        self.encodings.push(vec![Encoding::RleDictionary]);
+    }
+
+    /// A column of one label in every row (`None`: null in every row), as `labels` would
+    /// write it.
+    pub(super) fn constant_label(&mut self, s: Option<&str>) {
+        self.slots
+            .push(Slot::Constant(Constant::Label(s.map(str::to_string))));
+        self.encodings.push(vec![Encoding::RleDictionary]);
     }
 
     /// Doubles: plain, or a one-entry dictionary when every value is the same (an output
@@ -334,7 +373,7 @@ impl Columns {
     /// An owned column becomes the array without a copy.
     pub(super) fn f64s(&mut self, v: Cow<[f64]>) {
         match v.first() {
-            Some(&f) if v.iter().all(|x| x.to_bits() == f.to_bits()) => self.constant(f, v.len()),
+            Some(&f) if v.iter().all(|x| x.to_bits() == f.to_bits()) => self.constant(f),
             _ => self.push(
                 PrimitiveArray::<f64>::from_vec(v.into_owned()).boxed(),
                 Encoding::Plain,
@@ -353,30 +392,57 @@ impl Columns {
         self.push(array.boxed(), Encoding::Plain);
     }
 
-    pub(super) fn labels<'s>(&mut self, v: impl Iterator<Item = Option<&'s str>>) {
-        let mut l = Labels::default();
-        // Runs of one label (most rows are "ok") skip the map.
-        let mut last: Option<(&str, u32)> = None;
-        let keys = v
-            .map(|s| {
-                let s = s?;
-                match last {
-                    Some((ls, k)) if ls == s => Some(k),
-                    _ => {
-                        let k = l.key(s);
-                        last = Some((s, k));
-                        Some(k)
-                    }
-                }
+    /// Labels (`None`: null) as a string dictionary of the labels in order of first
+    /// appearance; a column of one label (or of nulls only) goes as `constant_label`.
+    pub(super) fn labels<'s>(&mut self, v: impl Iterator<Item = Option<&'s str>> + Clone) {
+        let mut all = v.clone();
+        if let Some(first) = all.next()
+            && all.all(|s| s == first)
+        {
+            return self.constant_label(first);
+        }
+        self.push(label_array(v), Encoding::RleDictionary);
+    }
+
+    /// Every column as its array, with its encodings (for polars' own writer, in tests).
+    #[cfg(test)]
+    fn into_arrays(self, rows: usize) -> (Vec<Box<dyn Array>>, Vec<Vec<Encoding>>) {
+        let arrays = (self.slots.into_iter())
+            .map(|s| match s {
+                Slot::Array(a) => a,
+                Slot::Constant(c) => c.array(rows),
             })
             .collect();
-        self.push(l.array(keys), Encoding::RleDictionary);
+        (arrays, self.encodings)
     }
+}
+
+/// Labels (`None`: null) as a string dictionary of the labels in order of first
+/// appearance.
+fn label_array<'s>(v: impl Iterator<Item = Option<&'s str>>) -> Box<dyn Array> {
+    let mut l = Labels::default();
+    // Runs of one label (most rows are "ok") skip the map.
+    let mut last: Option<(&str, u32)> = None;
+    let keys = v
+        .map(|s| {
+            let s = s?;
+            match last {
+                Some((ls, k)) if ls == s => Some(k),
+                _ => {
+                    let k = l.key(s);
+                    last = Some((s, k));
+                    Some(k)
+                }
+            }
+        })
+        .collect();
+    l.array(keys)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use polars_arrow::record_batch::RecordBatchT;
     use polars_parquet::write::row_group_iter;
 
     #[test]
@@ -400,30 +466,44 @@ mod tests {
         );
     }
 
-    /// The bytes `TableWriter` writes for `groups` row groups of these double columns
-    /// (each `(values, constant)`) against those of polars' own `row_group_iter`, which
-    /// encodes every page and computes its statistics itself.
-    fn both_ways(groups: &[Vec<(Vec<f64>, bool)>]) -> (Vec<u8>, Vec<u8>) {
+    /// One row group of the test tables: double columns (each `(values, constant)`) and
+    /// label columns.
+    struct Group {
+        doubles: Vec<(Vec<f64>, bool)>,
+        labels: Vec<Vec<Option<&'static str>>>,
+    }
+
+    /// The bytes `TableWriter` writes for `groups` row groups against those of polars' own
+    /// `row_group_iter`, which encodes every page and computes its statistics itself, from
+    /// arrays built eagerly (a label column always through `label_array`).
+    fn both_ways(groups: &[Group]) -> (Vec<u8>, Vec<u8>) {
         let dir = std::env::temp_dir().join(format!("grouser-assembly-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let names: Vec<(String, DataType)> = (0..groups[0].len())
+        let g0 = &groups[0];
+        let names: Vec<(String, DataType)> = (0..g0.doubles.len())
             .map(|j| (format!("c{j}"), DataType::Float64))
+            .chain((0..g0.labels.len()).map(|j| (format!("l{j}"), DataType::String)))
             .collect();
-        let columns = |g: &[(Vec<f64>, bool)]| {
+        let doubles = |g: &Group| {
             let mut c = Columns::default();
-            for (v, constant) in g {
+            for (v, constant) in &g.doubles {
                 if *constant {
-                    c.constant(v[0], v.len());
+                    c.constant(v[0]);
                 } else {
                     c.f64s(Cow::Borrowed(v));
                 }
             }
             c
         };
+        let rows = |g: &Group| g.doubles[0].0.len();
         let path = dir.join("ours.parquet");
         let mut w = TableWriter::create(&path, &names, None, false).unwrap();
         for g in groups {
-            w.write(g[0].0.len(), columns(g)).unwrap();
+            let mut c = doubles(g);
+            for l in &g.labels {
+                c.labels(l.iter().copied());
+            }
+            w.write(rows(g), c).unwrap();
         }
         w.end().unwrap().commit().unwrap();
         let ours = std::fs::read(&path).unwrap();
@@ -443,12 +523,15 @@ mod tests {
         let mut f = FileWriter::try_new(Vec::new(), arrow.clone(), options).unwrap();
         let arrow = Arc::new(arrow);
         for g in groups {
-            let c = columns(g);
-            let rows = g[0].0.len();
-            let batch = RecordBatchT::try_new(rows, arrow.clone(), c.arrays).unwrap();
+            let mut c = doubles(g);
+            for l in &g.labels {
+                c.push(label_array(l.iter().copied()), Encoding::RleDictionary);
+            }
+            let (arrays, encodings) = c.into_arrays(rows(g));
+            let batch = RecordBatchT::try_new(rows(g), arrow.clone(), arrays).unwrap();
             let fields = f.parquet_schema().fields().to_vec();
-            let rg = row_group_iter(batch, c.encodings.into(), fields, options);
-            f.write(rows as u64, rg).unwrap();
+            let rg = row_group_iter(batch, encodings.into(), fields, options);
+            f.write(rows(g) as u64, rg).unwrap();
         }
         f.end(None).unwrap();
         std::fs::remove_dir_all(&dir).unwrap();
@@ -472,21 +555,39 @@ mod tests {
             .collect();
         let mut with_nan = mixed.clone();
         with_nan[500] = f64::NAN;
-        let group = |k: usize| {
-            vec![
+        let mixed_labels: Vec<Option<&str>> = (0..n)
+            .map(|i| match i % 5 {
+                0 => None,
+                1 | 2 => Some("ok"),
+                _ => Some("non_finite"),
+            })
+            .collect();
+        let group = |k: usize| Group {
+            doubles: vec![
                 (mixed.iter().map(|x| x + k as f64).collect(), false),
                 (zeros.clone(), false),
                 (with_nan.clone(), false),
                 (vec![0.25; n], true),
                 (vec![-0.0; n], true),
-            ]
+            ],
+            // One label, nulls only, and a mix: the first two become constant columns
+            // whose pages later row groups reuse; the second row group's first column
+            // holds another label, so its pages are encoded anew.
+            labels: vec![
+                vec![Some(if k == 1 { "derived_error" } else { "ok" }); n],
+                vec![None; n],
+                mixed_labels.clone(),
+            ],
         };
-        // Two full row groups (the constant columns' pages reused) and a shorter one.
+        // Row groups with the constant columns' pages reused, and a shorter one.
         let mut last = group(2);
-        for (v, _) in &mut last {
+        for (v, _) in &mut last.doubles {
             v.truncate(17);
         }
-        let (ours, polars) = both_ways(&[group(0), group(1), last]);
+        for l in &mut last.labels {
+            l.truncate(17);
+        }
+        let (ours, polars) = both_ways(&[group(0), group(1), group(0), last]);
         assert!(ours == polars, "the files differ");
     }
 }

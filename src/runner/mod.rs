@@ -215,8 +215,23 @@ fn push_outcome(study: &Study, res: &mut ChunkResult, outcome: Outcome) {
     }
 }
 
+/// Append `ys` (rows of all `all_out` model outputs, every row evaluated) to `res`: the
+/// same columns as `push_outcome` row by row, written column by column.
+fn push_all_ok(study: &Study, res: &mut ChunkResult, ys: &[f64], all_out: usize) {
+    let n = ys.len() / all_out;
+    for (col, &k) in res.outputs.iter_mut().zip(&study.outputs) {
+        col.extend(ys.chunks_exact(all_out).map(|y| y[k]));
+    }
+    res.status.extend(std::iter::repeat_n(STATUS_OK, n));
+    res.reason.extend(std::iter::repeat_n(None, n));
+}
+
 /// Rows `BATCH` at a time through `Model::evaluate_batch` (no trajectory records); the
 /// rows whose derived parameters failed are left out of the batch.
+///
+/// Every row's parameters are mapped straight into `xs` (row after row) and go into the
+/// chunk's columns column by column; only a batch with a failed row copies its other rows
+/// into `ok_xs` for the model.
 fn evaluate_batched(
     study: &Study,
     model: &dyn Model,
@@ -228,31 +243,50 @@ fn evaluate_batched(
     let all_out = model.outputs().len();
     let d = design.dim();
     let mut us = vec![0.0; BATCH * d];
-    let mut x = vec![0.0; np];
     let mut xs = Vec::with_capacity(BATCH * np);
+    let mut ok_xs = Vec::new();
     let mut ys = vec![0.0; BATCH * all_out];
     let mut st: Vec<Result<(), Invalid>> = Vec::with_capacity(BATCH);
     let mut mapped: Vec<Result<(), String>> = Vec::with_capacity(BATCH);
     let mut start = rows.start;
     while start < rows.end {
         let end = rows.end.min(start + BATCH as u64);
+        let len = (end - start) as usize;
         xs.clear();
         mapped.clear();
-        let us = &mut us[..(end - start) as usize * d];
+        let us = &mut us[..len * d];
         design.points(start, us);
-        for (i, u) in (start..end).zip(us.chunks_exact(d)) {
-            res.block.push(design.block(i));
-            let m = study.point(u, &mut x);
-            res.push_params(&x);
-            if m.is_ok() {
-                xs.extend_from_slice(&x);
-            }
-            mapped.push(m);
+        res.block.extend((start..end).map(|i| design.block(i)));
+        for u in us.chunks_exact(d) {
+            let off = xs.len();
+            xs.extend_from_slice(&study.base.values);
+            mapped.push(study.point_on_base(u, &mut xs[off..]));
         }
-        let n = xs.len() / np;
+        for (col, &p) in res.params.iter_mut().zip(&res.param_index) {
+            col.extend(xs.chunks_exact(np).map(|x| x[p]));
+        }
+        let all_mapped = mapped.iter().all(Result::is_ok);
+        let batch = if all_mapped {
+            &xs[..]
+        } else {
+            ok_xs.clear();
+            for (x, m) in xs.chunks_exact(np).zip(&mapped) {
+                if m.is_ok() {
+                    ok_xs.extend_from_slice(x);
+                }
+            }
+            &ok_xs[..]
+        };
+        let n = batch.len() / np;
         st.clear();
         st.resize(n, Ok(()));
-        model.evaluate_batch(&xs, &mut ys[..n * all_out], &mut st);
+        model.evaluate_batch(batch, &mut ys[..n * all_out], &mut st);
+        if all_mapped && st.iter().all(Result::is_ok) {
+            // Every row evaluated (the common case): the kept outputs column by column.
+            push_all_ok(study, res, &ys[..n * all_out], all_out);
+            start = end;
+            continue;
+        }
         let mut j = 0;
         for m in mapped.drain(..) {
             let outcome = match m {

@@ -130,6 +130,12 @@ impl Study {
     /// derived parameters in dependency order.
     pub fn point(&self, u: &[f64], x: &mut [f64]) -> Result<(), String> {
         x.copy_from_slice(&self.base.values);
+        self.point_on_base(u, x)
+    }
+
+    /// [`Study::point`] into an `x` that already holds the base values
+    /// (`self.base.values`): the same values, without copying the base in first.
+    pub fn point_on_base(&self, u: &[f64], x: &mut [f64]) -> Result<(), String> {
         for (inp, &ui) in self.inputs.iter().zip(u) {
             x[inp.param] = match &inp.levels {
                 Some(lv) => lv[crate::sampling::grid::level_index(ui, lv.len())],
