@@ -164,3 +164,67 @@ fn batched_chunks_equal_row_by_row_chunks() {
         }
     }
 }
+
+/// `Study::points_on_base` (the batched runner's mapping: inputs column by column) gives
+/// `Study::point` row by row, bit for bit, with the same derived-parameter errors: on the
+/// batch study (a derived mass that fails in some rows) and on every bundled study (their
+/// distributions, grid and list levels, derived parameters).
+#[test]
+fn a_run_of_rows_maps_as_its_rows_one_by_one() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("studies");
+    let mut studies = vec![(
+        "batch".to_string(),
+        grouser::study::parse(
+            &dir.join("batch.toml"),
+            &STUDY.replace("PRESET", "literal").replace("TRAJECTORY", ""),
+        )
+        .unwrap_or_else(|d| panic!("{d:?}")),
+    )];
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let path = e.unwrap().path();
+        if path.extension().is_some_and(|x| x == "toml") {
+            let text = std::fs::read_to_string(&path).unwrap();
+            if let Ok(study) = grouser::study::parse(&path, &text) {
+                studies.push((path.display().to_string(), study));
+            }
+        }
+    }
+    assert!(studies.len() >= 10, "{} studies", studies.len());
+    let with_levels = (studies.iter())
+        .filter(|(_, s)| s.inputs.iter().any(|i| i.levels.is_some()))
+        .count();
+    assert!(with_levels >= 1, "no study with grid or list levels");
+    let mut failed = 0;
+    for (name, study) in &studies {
+        let Ok(design) = study.design.build(study.inputs.len(), study.seed) else {
+            continue;
+        };
+        let d = design.dim();
+        if d == 0 {
+            continue;
+        }
+        let np = study.registry.len();
+        let rows = design.len().min(1500) as usize;
+        let mut us = vec![0.0; rows * d];
+        design.points(0, &mut us);
+        let mut xs: Vec<f64> = (0..rows).flat_map(|_| study.base.values.clone()).collect();
+        let mut mapped = Vec::new();
+        study.points_on_base(&us, d, &mut xs, &mut mapped);
+        assert_eq!(mapped.len(), rows, "{name}");
+        let mut x = vec![0.0; np];
+        for (r, u) in us.chunks_exact(d).enumerate() {
+            let want = study.point(u, &mut x);
+            assert_eq!(mapped[r], want, "{name}: row {r}");
+            failed += usize::from(want.is_err());
+            let got = &xs[r * np..][..np];
+            assert!(
+                got.iter().zip(&x).all(|(a, b)| a.to_bits() == b.to_bits()),
+                "{name}: row {r}: {got:?} against {x:?}"
+            );
+        }
+    }
+    assert!(
+        failed >= 20,
+        "{failed} rows with a failed derived parameter"
+    );
+}

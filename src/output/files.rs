@@ -132,6 +132,14 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 /// a few at a time (745k write syscalls for a 500k-row run without a buffer).
 pub const BUF: usize = 256 * 1024;
 
+/// Every `WRITEBACK_STEP` bytes that reach a file, the kernel is asked to start writing
+/// them to disk (`sync_file_range` with `SYNC_FILE_RANGE_WRITE`, Linux: it queues the
+/// pages and returns without waiting), so that a large file's fsync at commit waits for
+/// the last few megabytes only instead of the whole file: the disk works while the run
+/// computes. Advisory: the fsync still writes and waits for everything, and reports
+/// any error. Smaller files (checkpoints) never reach it.
+const WRITEBACK_STEP: u64 = 8 << 20;
+
 /// A file being written under a temporary name beside `target`, through a `BUF`-byte
 /// buffer. `finish` flushes and fsyncs it, `persist` renames it into place; dropped
 /// before that, it is removed (its buffer discarded, never written).
@@ -142,6 +150,8 @@ pub struct TempFile {
     /// `None` for a file nothing verifies by its hash (`create_unhashed`).
     hasher: Option<Sha256>,
     bytes: u64,
+    /// The bytes already handed to the kernel's writeback (`WRITEBACK_STEP`).
+    queued: u64,
     /// The first I/O error a write met (reported instead of a writer's own wording).
     io_error: Option<String>,
     persisted: bool,
@@ -181,6 +191,7 @@ impl TempFile {
                         file: Some(BufWriter::with_capacity(BUF, f)),
                         hasher: hashing.then(Sha256::new),
                         bytes: 0,
+                        queued: 0,
                         io_error: None,
                         persisted: false,
                     });
@@ -203,6 +214,35 @@ impl TempFile {
             Some(os) => io_at("write", &self.target, os),
             None => io_at("write", &self.target, e),
         }
+    }
+
+    /// Start the disk writes of the bytes in the file (not those still in the buffer)
+    /// once `WRITEBACK_STEP` of them are not yet queued.
+    fn queue_writeback(&mut self) {
+        let f = self.file.as_ref().expect("temp file open until persisted");
+        let in_file = self.bytes - f.buffer().len() as u64;
+        if in_file - self.queued < WRITEBACK_STEP {
+            return;
+        }
+        #[cfg(target_os = "linux")]
+        {
+            use std::os::fd::AsRawFd;
+            let (start, len) = (
+                self.queued as libc::off64_t,
+                (in_file - self.queued) as libc::off64_t,
+            );
+            // SAFETY: a plain system call on the open descriptor of `f`; no memory is
+            // passed. Its result is ignored: the commit's fsync reports any error.
+            unsafe {
+                libc::sync_file_range(
+                    f.get_ref().as_raw_fd(),
+                    start,
+                    len,
+                    libc::SYNC_FILE_RANGE_WRITE,
+                );
+            }
+        }
+        self.queued = in_file;
     }
 
     /// Flush the buffer and fsync; the size and SHA-256 of the bytes written.
@@ -282,6 +322,7 @@ impl Write for TempFile {
                     h.update(&buf[..n]);
                 }
                 self.bytes += n as u64;
+                self.queue_writeback();
                 Ok(n)
             }
             Err(e) => {

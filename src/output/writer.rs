@@ -395,9 +395,15 @@ impl Columns {
     /// Labels (`None`: null) as a string dictionary of the labels in order of first
     /// appearance; a column of one label (or of nulls only) goes as `constant_label`.
     pub(super) fn labels<'s>(&mut self, v: impl Iterator<Item = Option<&'s str>> + Clone) {
+        // The same `&'static str` label in every row is the common case: its pointer
+        // first, the bytes only where the pointers differ.
+        let same = |a: Option<&str>, b: Option<&str>| match (a, b) {
+            (Some(a), Some(b)) => std::ptr::eq(a, b) || a == b,
+            (a, b) => a.is_none() && b.is_none(),
+        };
         let mut all = v.clone();
         if let Some(first) = all.next()
-            && all.all(|s| s == first)
+            && all.all(|s| same(s, first))
         {
             return self.constant_label(first);
         }

@@ -257,11 +257,10 @@ fn evaluate_batched(
         let us = &mut us[..len * d];
         design.points(start, us);
         res.block.extend((start..end).map(|i| design.block(i)));
-        for u in us.chunks_exact(d) {
-            let off = xs.len();
+        for _ in 0..len {
             xs.extend_from_slice(&study.base.values);
-            mapped.push(study.point_on_base(u, &mut xs[off..]));
         }
+        study.points_on_base(us, d, &mut xs, &mut mapped);
         for (col, &p) in res.params.iter_mut().zip(&res.param_index) {
             col.extend(xs.chunks_exact(np).map(|x| x[p]));
         }

@@ -199,6 +199,13 @@ fn ordered(low: f64, high: f64) -> Result<(), DistError> {
     }
 }
 
+/// The uniform quantile of `u ∈ [0, 1]` on `[low, high]` (`Distribution::quantile` and
+/// `quantile_each`, one expression for both).
+#[inline(always)]
+fn uniform_quantile(low: f64, high: f64, u: f64) -> f64 {
+    (low + u * (high - low)).clamp(low, high)
+}
+
 impl Distribution {
     /// Checks the parameters; a valid distribution has finite moments of its
     /// own parameters and a non-degenerate support (use `Constant` for a point).
@@ -313,6 +320,27 @@ impl Distribution {
         }
     }
 
+    /// `quantile` of each `u` into its cell, the same values: the distribution's kind is
+    /// matched once for all of them (a uniform input, the common case, in one loop).
+    pub fn quantile_each<'a>(&self, cells: impl Iterator<Item = (f64, &'a mut f64)>) {
+        match *self {
+            Distribution::Uniform { low, high } => {
+                for (u, x) in cells {
+                    *x = if u.is_nan() {
+                        f64::NAN
+                    } else {
+                        uniform_quantile(low, high, u.clamp(0.0, 1.0))
+                    };
+                }
+            }
+            _ => {
+                for (u, x) in cells {
+                    *x = self.quantile(u);
+                }
+            }
+        }
+    }
+
     /// Inverse CDF at `u`, exact up to floating-point rounding for every variant.
     ///
     /// Meant for `u` in the open interval `(0, 1)`; `u` is clamped into `[0, 1]`
@@ -342,7 +370,7 @@ impl Distribution {
         let u = u.clamp(0.0, 1.0);
         match *self {
             Distribution::Constant { value } => value,
-            Distribution::Uniform { low, high } => (low + u * (high - low)).clamp(low, high),
+            Distribution::Uniform { low, high } => uniform_quantile(low, high, u),
             Distribution::Normal { mean, sd } => mean + sd * std_normal_inv_cdf(u),
             Distribution::TruncatedNormal {
                 mean,

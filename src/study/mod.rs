@@ -148,6 +148,40 @@ impl Study {
         Ok(())
     }
 
+    /// [`Study::point_on_base`] for a run of rows: `us` holds the rows' unit points (`d`
+    /// coordinates each, `d ≥ 1`), `xs` as many rows of the base values (the registry's
+    /// length each); each row's result is appended to `mapped`. The same values as
+    /// `point_on_base` row by row: the inputs go column by column (a distribution's kind
+    /// is matched once per column, `Distribution::quantile_each`), then each row's
+    /// derived parameters.
+    pub fn points_on_base(
+        &self,
+        us: &[f64],
+        d: usize,
+        xs: &mut [f64],
+        mapped: &mut Vec<Result<(), String>>,
+    ) {
+        let np = self.base.values.len();
+        for (i, inp) in self.inputs.iter().enumerate().take(d) {
+            let cells = (us.chunks_exact(d).map(|u| u[i])).zip(xs.chunks_exact_mut(np));
+            let cells = cells.map(|(u, x)| (u, &mut x[inp.param]));
+            match &inp.levels {
+                Some(lv) => {
+                    for (u, x) in cells {
+                        *x = lv[crate::sampling::grid::level_index(u, lv.len())];
+                    }
+                }
+                None => inp.dist.quantile_each(cells),
+            }
+        }
+        mapped.extend(xs.chunks_exact_mut(np).map(|x| {
+            for dp in &self.derived {
+                x[dp.param] = dp.eval(self.registry, x)?;
+            }
+            Ok(())
+        }));
+    }
+
     /// The parameters that can differ from their base value in a row, ascending registry
     /// indices: the varied inputs and the derived parameters. The checkpoints store only
     /// these; every other parameter is its base value in every row.
