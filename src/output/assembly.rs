@@ -135,8 +135,16 @@ impl<'a> SamplesTable<'a> {
         for col in rows.outputs {
             c.opt_f64s(col, valid.as_ref());
         }
-        c.labels(rows.status.iter().map(|s| Some(*s)));
-        c.labels(rows.reason.iter().map(|r| r.as_deref()));
+        if valid.is_none() {
+            // No row failed: every status is ok and every reason null (a reason is given
+            // exactly where a row failed).
+            debug_assert!(rows.reason.iter().all(Option::is_none));
+            c.constant_label(Some(STATUS_OK));
+            c.constant_label(None);
+        } else {
+            c.labels(rows.status.iter().map(|s| Some(*s)));
+            c.labels(rows.reason.iter().map(|r| r.as_deref()));
+        }
         c
     }
 }

@@ -52,6 +52,8 @@ pub struct ChunkResult {
     /// [`STATUS_OK`]), which the files hold as null ([`ChunkResult::output`]).
     pub outputs: Vec<Vec<f64>>,
     pub status: Vec<&'static str>,
+    /// Why each row failed: `Some` exactly where the status is not [`STATUS_OK`] (the
+    /// files' `reason` column, null in the ok rows).
     pub reason: Vec<Option<String>>,
     /// Trajectory records of the ok rows.
     pub trajectory: Trajectory,
@@ -231,7 +233,10 @@ fn push_all_ok(study: &Study, res: &mut ChunkResult, ys: &[f64], all_out: usize)
 ///
 /// Every row's parameters are mapped straight into `xs` (row after row) and go into the
 /// chunk's columns column by column; only a batch with a failed row copies its other rows
-/// into `ok_xs` for the model.
+/// into `ok_xs` for the model. `xs` holds the base values from the start: each batch
+/// writes every input, and the derived parameters are reset to their base values first
+/// (a row whose derived parameter fails keeps the base value there and in the derived
+/// parameters after it, as `Study::point` leaves them).
 fn evaluate_batched(
     study: &Study,
     model: &dyn Model,
@@ -243,7 +248,8 @@ fn evaluate_batched(
     let all_out = model.outputs().len();
     let d = design.dim();
     let mut us = vec![0.0; BATCH * d];
-    let mut xs = Vec::with_capacity(BATCH * np);
+    let base = &study.base.values;
+    let mut xs_full: Vec<f64> = (0..BATCH).flat_map(|_| base.iter().copied()).collect();
     let mut ok_xs = Vec::new();
     let mut ys = vec![0.0; BATCH * all_out];
     let mut st: Vec<Result<(), Invalid>> = Vec::with_capacity(BATCH);
@@ -252,15 +258,17 @@ fn evaluate_batched(
     while start < rows.end {
         let end = rows.end.min(start + BATCH as u64);
         let len = (end - start) as usize;
-        xs.clear();
         mapped.clear();
         let us = &mut us[..len * d];
         design.points(start, us);
         res.block.extend((start..end).map(|i| design.block(i)));
-        for _ in 0..len {
-            xs.extend_from_slice(&study.base.values);
+        let xs = &mut xs_full[..len * np];
+        for dp in &study.derived {
+            for x in xs.chunks_exact_mut(np) {
+                x[dp.param] = base[dp.param];
+            }
         }
-        study.points_on_base(us, d, &mut xs, &mut mapped);
+        study.points_on_base(us, d, xs, &mut mapped);
         for (col, &p) in res.params.iter_mut().zip(&res.param_index) {
             col.extend(xs.chunks_exact(np).map(|x| x[p]));
         }
