@@ -22,13 +22,16 @@ fn interval() -> Duration {
         .unwrap_or(Duration::from_secs(30))
 }
 
-/// `1 h 02 min`, `3 min 05 s`, `12.3 s`.
+/// `1 h 02 min`, `3 min 05 s`, `12.3 s`, `0.04 s` (two decimals under a second, so that
+/// a short phase does not read `0.0 s`).
 pub(super) fn duration(secs: f64) -> String {
     if !secs.is_finite() || secs < 0.0 {
         return "-".into();
     }
     let s = secs.round() as u64;
-    if secs < 60.0 {
+    if secs < 0.995 {
+        format!("{secs:.2} s")
+    } else if secs < 60.0 {
         format!("{secs:.1} s")
     } else if s < 3600 {
         format!("{} min {:02} s", s / 60, s % 60)
@@ -248,6 +251,9 @@ mod tests {
     #[test]
     fn durations_and_rates_read_plainly() {
         assert_eq!(duration(12.34), "12.3 s");
+        assert_eq!(duration(0.041), "0.04 s");
+        assert_eq!(duration(0.994), "0.99 s");
+        assert_eq!(duration(0.996), "1.0 s");
         assert_eq!(duration(185.0), "3 min 05 s");
         assert_eq!(duration(3725.0), "1 h 02 min");
         assert_eq!(rate(15234.0), "15.2k/s");
