@@ -217,12 +217,14 @@ fn push_outcome(study: &Study, res: &mut ChunkResult, outcome: Outcome) {
     }
 }
 
-/// Append `ys` (rows of all `all_out` model outputs, every row evaluated) to `res`: the
-/// same columns as `push_outcome` row by row, written column by column.
-fn push_all_ok(study: &Study, res: &mut ChunkResult, ys: &[f64], all_out: usize) {
-    let n = ys.len() / all_out;
-    for (col, &k) in res.outputs.iter_mut().zip(&study.outputs) {
-        col.extend(ys.chunks_exact(all_out).map(|y| y[k]));
+/// Append `n` evaluated rows to `res`, their outputs `ys` (row after row, all `all_out`
+/// of the model's): the same columns as `push_outcome` row by row, written column by
+/// column.
+fn push_all_ok(study: &Study, res: &mut ChunkResult, ys: &[f64], all_out: usize, n: usize) {
+    if all_out > 0 {
+        for (col, &k) in res.outputs.iter_mut().zip(&study.outputs) {
+            col.extend(ys[..n * all_out].chunks_exact(all_out).map(|y| y[k]));
+        }
     }
     res.status.extend(std::iter::repeat_n(STATUS_OK, n));
     res.reason.extend(std::iter::repeat_n(None, n));
@@ -290,7 +292,7 @@ fn evaluate_batched(
         model.evaluate_batch(batch, &mut ys[..n * all_out], &mut st);
         if all_mapped && st.iter().all(Result::is_ok) {
             // Every row evaluated (the common case): the kept outputs column by column.
-            push_all_ok(study, res, &ys[..n * all_out], all_out);
+            push_all_ok(study, res, &ys, all_out, n);
             start = end;
             continue;
         }
