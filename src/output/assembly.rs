@@ -29,7 +29,7 @@ use polars_arrow::bitmap::Bitmap;
 use polars_core::prelude::{DataFrame, DataType};
 use polars_parquet::write::Encoding;
 use std::borrow::Cow;
-use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::collections::{BTreeMap, BTreeSet, HashMap, VecDeque};
 use std::io;
 use std::path::{Path, PathBuf};
 use std::sync::{Condvar, Mutex, MutexGuard};
@@ -369,13 +369,29 @@ impl Tally {
     }
 }
 
+/// A full row group waiting for the writer.
+enum Group {
+    Samples(PendingSamples),
+    Traj(PendingTraj),
+}
+
+/// Full row groups a worker may leave for the writer before it waits for room: two
+/// row groups of `samples.parquet` (about 10 MB each for a study like mc2).
+const READY_MAX: usize = 2;
+
 struct State {
     next: u64,
     buffer: BTreeMap<u64, ChunkResult>,
+    /// The writers; taken out of the state by the worker that writes `ready` (outside
+    /// the lock), and back when it is done.
     samples: Option<TableWriter>,
     traj: Option<TableWriter>,
     pending: PendingSamples,
     pending_traj: PendingTraj,
+    /// Full row groups in file order (each file's in its order), for the writer.
+    ready: VecDeque<Group>,
+    /// A worker is writing `ready` out: the others leave their row groups to it.
+    writing: bool,
     /// The first error: every later call reports it.
     error: Option<String>,
     tally: Tally,
@@ -450,6 +466,8 @@ impl<'a> Assembly<'a> {
                 traj,
                 pending: PendingSamples::default(),
                 pending_traj: PendingTraj::default(),
+                ready: VecDeque::new(),
+                writing: false,
                 error: None,
                 tally: Tally::default(),
             }),
@@ -466,8 +484,11 @@ impl<'a> Assembly<'a> {
     /// can be waiting for this lock (`finish`): a rayon thread waiting for its parallel
     /// reads may pick up another task of the pool, and a worker's `accept` there would
     /// wait for the lock this thread holds.
+    ///
+    /// Full row groups go to `ready`; the drain stops while `READY_MAX` of them wait
+    /// there (memory bounded: the writer drains again after each row group it writes).
     fn drain(&self, st: &mut State, parallel: bool) -> io::Result<()> {
-        while st.next < self.plan.chunks.end {
+        while st.next < self.plan.chunks.end && st.ready.len() < READY_MAX {
             let c = st.next;
             if !st.buffer.contains_key(&c) && self.from_disk.contains(&c) {
                 if parallel {
@@ -481,7 +502,7 @@ impl<'a> Assembly<'a> {
             let Some(ch) = st.buffer.remove(&c) else {
                 break;
             };
-            self.write_chunk(st, ch)?;
+            self.write_chunk(st, ch);
             st.next += 1;
         }
         Ok(())
@@ -507,21 +528,73 @@ impl<'a> Assembly<'a> {
         Ok(())
     }
 
-    fn write_chunk(&self, st: &mut State, mut ch: ChunkResult) -> io::Result<()> {
+    /// Add chunk `ch` to the row groups being filled; full ones go to `ready`.
+    fn write_chunk(&self, st: &mut State, mut ch: ChunkResult) {
         let tr = std::mem::take(&mut ch.trajectory);
         st.pending.push(ch);
         while st.pending.len() >= ROW_GROUP {
             let head = st.pending.take(ROW_GROUP);
-            self.write_samples(st, head)?;
+            st.ready.push_back(Group::Samples(head));
         }
-        if st.traj.is_some() {
+        if !self.study.run.trajectory_times.is_empty() {
             st.pending_traj.push(tr);
             while st.pending_traj.sample.len() >= ROW_GROUP {
                 let head = st.pending_traj.take(ROW_GROUP);
-                self.write_traj(st, head)?;
+                st.ready.push_back(Group::Traj(head));
             }
         }
-        Ok(())
+    }
+
+    /// Write the `ready` row groups in order, with the lock released while each is
+    /// encoded and written (so that the other workers hand over their chunks and go on),
+    /// unless another worker is writing them already: it takes these too, for it stops
+    /// only when it finds `ready` empty under the lock. The first error stops the run.
+    fn write_ready<'g>(
+        &'g self,
+        mut st: MutexGuard<'g, State>,
+    ) -> (MutexGuard<'g, State>, io::Result<()>) {
+        if st.writing || st.ready.is_empty() {
+            return (st, Ok(()));
+        }
+        st.writing = true;
+        let mut samples = st.samples.take().expect("samples writer open until finish");
+        let mut traj = st.traj.take();
+        let mut r = Ok(());
+        while st.error.is_none()
+            && let Some(group) = st.ready.pop_front()
+        {
+            drop(st);
+            r = self.write_group(&mut samples, traj.as_mut(), group);
+            st = self.lock();
+            // The chunks a drain left for want of room (chunks from disk, in a resume).
+            r = r.and_then(|()| self.drain(&mut st, false));
+            // A worker may wait for room in `ready`.
+            self.wake.notify_all();
+            if let Err(e) = &r {
+                st.error.get_or_insert_with(|| e.to_string());
+                break;
+            }
+        }
+        st.samples = Some(samples);
+        st.traj = traj;
+        st.writing = false;
+        self.wake.notify_all();
+        (st, r)
+    }
+
+    fn write_group(
+        &self,
+        samples: &mut TableWriter,
+        traj: Option<&mut TableWriter>,
+        group: Group,
+    ) -> io::Result<()> {
+        match group {
+            Group::Samples(p) => self.write_samples(samples, p),
+            Group::Traj(p) => self.write_traj(
+                traj.expect("trajectory writer open while trajectories are recorded"),
+                p,
+            ),
+        }
     }
 
     /// Count the chunk's failures and the rows the model calls physically impossible
@@ -565,7 +638,7 @@ impl<'a> Assembly<'a> {
         t
     }
 
-    fn write_samples(&self, st: &mut State, p: PendingSamples) -> io::Result<()> {
+    fn write_samples(&self, w: &mut TableWriter, p: PendingSamples) -> io::Result<()> {
         let rows = SampleRows {
             first: p.sample.first().copied().unwrap_or(0),
             block: &p.block,
@@ -576,22 +649,14 @@ impl<'a> Assembly<'a> {
         };
         let n = rows.len();
         let cols = self.table.arrays(rows);
-        let w = st
-            .samples
-            .as_mut()
-            .expect("samples writer open until finish");
         w.write(n, cols)
     }
 
-    fn write_traj(&self, st: &mut State, p: PendingTraj) -> io::Result<()> {
+    fn write_traj(&self, w: &mut TableWriter, p: PendingTraj) -> io::Result<()> {
         let times = &self.study.run.trajectory_times;
         let n = p.sample.len();
         let values = p.values.into_iter().map(Cow::Owned).collect();
         let cols = trajectory_arrays(times, Cow::Owned(p.sample), &p.t, values);
-        let w = st
-            .traj
-            .as_mut()
-            .expect("trajectory writer open until finish");
         w.write(n, cols)
     }
 
@@ -707,7 +772,19 @@ impl<'a> Assembly<'a> {
         if let Some(e) = &st.error {
             return Err(io::Error::other(e.clone()));
         }
-        self.drain(st, true)?;
+        // Every worker has returned: nobody writes `ready` but this thread now.
+        assert!(!st.writing, "the run's workers have returned");
+        let mut samples = st.samples.take().expect("samples writer open until finish");
+        let mut traj = st.traj.take();
+        loop {
+            self.drain(st, true)?;
+            if st.ready.is_empty() {
+                break;
+            }
+            while let Some(group) = st.ready.pop_front() {
+                self.write_group(&mut samples, traj.as_mut(), group)?;
+            }
+        }
         if st.next < self.plan.chunks.end {
             return Err(io::Error::other(format!(
                 "the assembly stopped at chunk {} of {}: it never arrived",
@@ -716,19 +793,18 @@ impl<'a> Assembly<'a> {
         }
         let rest = std::mem::take(&mut st.pending);
         if rest.len() > 0 {
-            self.write_samples(st, rest)?;
+            self.write_samples(&mut samples, rest)?;
         }
         let rest = std::mem::take(&mut st.pending_traj);
-        if st.traj.is_some() && !rest.sample.is_empty() {
-            self.write_traj(st, rest)?;
+        if let Some(t) = traj.as_mut()
+            && !rest.sample.is_empty()
+        {
+            self.write_traj(t, rest)?;
         }
-        if let Some(t) = st.traj.take() {
+        if let Some(t) = traj {
             t.commit()?;
         }
-        st.samples
-            .take()
-            .expect("samples writer open until finish")
-            .commit()?;
+        samples.commit()?;
         let mut tally = std::mem::take(&mut st.tally);
         // Implausible rows in the order of the kept outputs.
         let order = |i: &Implausible| {
@@ -767,17 +843,28 @@ impl ChunkSink for Assembly<'_> {
                 self.wake.notify_all();
                 return Err(e);
             }
-            if c <= st.next + self.window {
+            // Wait while the chunk is far ahead of the next one, or while enough row
+            // groups wait for the writer (memory bounded either way); with nobody
+            // writing them, write them first.
+            if c <= st.next + self.window && st.ready.len() < READY_MAX {
                 break;
+            }
+            if !st.writing && !st.ready.is_empty() {
+                let (guard, r) = self.write_ready(st);
+                st = guard;
+                r?;
+                continue;
             }
             st = self.wake.wait(st).unwrap_or_else(|p| p.into_inner());
         }
         st.buffer.insert(c, chunk);
-        let r = self.drain(&mut st, false);
-        if let Err(e) = &r {
+        if let Err(e) = self.drain(&mut st, false) {
             st.error = Some(e.to_string());
+            self.wake.notify_all();
+            return Err(e);
         }
         self.wake.notify_all();
+        let (_st, r) = self.write_ready(st);
         r
     }
 }
