@@ -204,14 +204,8 @@ pub trait Model: Send + Sync {
         row: &dyn Fn(usize, &mut [f64]),
         found: &mut dyn FnMut(usize, &'static str),
     ) {
-        for (r, (&y, &ok)) in values.iter().zip(ok).enumerate() {
-            if ok {
-                row(r, x);
-                if let Some(why) = self.implausible(x, output, y) {
-                    found(r, why);
-                }
-            }
-        }
+        let check = |x: &[f64], y: f64| self.implausible(x, output, y);
+        implausible_rows(values, ok, x, row, |_| true, check, found);
     }
     /// Whether `implausible` can give a reason for output `output` at all: a run asks
     /// `implausible` about every ok row of the outputs for which this is true, and skips
@@ -220,6 +214,28 @@ pub trait Model: Send + Sync {
     fn checks_plausibility(&self, output: usize) -> bool {
         let _ = output;
         true
+    }
+}
+
+/// The loop of `Model::implausible_column`: for each ok row `r` whose value passes
+/// `candidate`, row `r`'s parameters into `x` (`row`), then `check(x, value)`; every
+/// reason found goes to `found(r, reason)`, in ascending `r`.
+pub fn implausible_rows(
+    values: &[f64],
+    ok: &[bool],
+    x: &mut [f64],
+    row: &dyn Fn(usize, &mut [f64]),
+    candidate: impl Fn(f64) -> bool,
+    check: impl Fn(&[f64], f64) -> Option<&'static str>,
+    found: &mut dyn FnMut(usize, &'static str),
+) {
+    for (r, (&y, &ok)) in values.iter().zip(ok).enumerate() {
+        if ok && candidate(y) {
+            row(r, x);
+            if let Some(why) = check(x, y) {
+                found(r, why);
+            }
+        }
     }
 }
 

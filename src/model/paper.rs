@@ -603,14 +603,8 @@ impl Model for PaperModel {
             return;
         }
         // Only a negative value can be implausible: the parameters of those rows alone.
-        for (r, (&y, &ok)) in values.iter().zip(ok).enumerate() {
-            if ok && y < 0.0 {
-                row(r, x);
-                if let Some(why) = self.implausible(x, output, y) {
-                    found(r, why);
-                }
-            }
-        }
+        let check = |x: &[f64], y: f64| self.implausible(x, output, y);
+        crate::model::implausible_rows(values, ok, x, row, |y| y < 0.0, check, found);
     }
 }
 
