@@ -236,9 +236,7 @@ fn push_all_ok(study: &Study, res: &mut ChunkResult, ys: &[f64], all_out: usize,
 /// Every row's parameters are mapped straight into `xs` (row after row) and go into the
 /// chunk's columns column by column; only a batch with a failed row copies its other rows
 /// into `ok_xs` for the model. `xs` holds the base values from the start: each batch
-/// writes every input, and the derived parameters are reset to their base values first
-/// (a row whose derived parameter fails keeps the base value there and in the derived
-/// parameters after it, as `Study::point` leaves them).
+/// writes every input and derived parameter (`Study::points_on_base`), and nothing else.
 fn evaluate_batched(
     study: &Study,
     model: &dyn Model,
@@ -265,11 +263,6 @@ fn evaluate_batched(
         design.points(start, us);
         res.block.extend((start..end).map(|i| design.block(i)));
         let xs = &mut xs_full[..len * np];
-        for dp in &study.derived {
-            for x in xs.chunks_exact_mut(np) {
-                x[dp.param] = base[dp.param];
-            }
-        }
         study.points_on_base(us, d, xs, &mut mapped);
         for (col, &p) in res.params.iter_mut().zip(&res.param_index) {
             col.extend(xs.chunks_exact(np).map(|x| x[p]));

@@ -130,30 +130,34 @@ impl Study {
     /// derived parameters in dependency order.
     pub fn point(&self, u: &[f64], x: &mut [f64]) -> Result<(), String> {
         x.copy_from_slice(&self.base.values);
-        self.point_on_base(u, x)
-    }
-
-    /// [`Study::point`] into an `x` that already holds the base values
-    /// (`self.base.values`): the same values, without copying the base in first.
-    pub fn point_on_base(&self, u: &[f64], x: &mut [f64]) -> Result<(), String> {
         for (inp, &ui) in self.inputs.iter().zip(u) {
             x[inp.param] = match &inp.levels {
                 Some(lv) => lv[crate::sampling::grid::level_index(ui, lv.len())],
                 None => inp.dist.quantile(ui),
             };
         }
-        for d in &self.derived {
-            x[d.param] = d.eval(self.registry, x)?;
+        self.derive(x)
+    }
+
+    /// The derived parameters of `x` in dependency order, each first set to its base
+    /// value: where one fails, it and those after it keep their base values.
+    fn derive(&self, x: &mut [f64]) -> Result<(), String> {
+        for dp in &self.derived {
+            x[dp.param] = self.base.values[dp.param];
+        }
+        for dp in &self.derived {
+            x[dp.param] = dp.eval(self.registry, x)?;
         }
         Ok(())
     }
 
-    /// [`Study::point_on_base`] for a run of rows: `us` holds the rows' unit points (`d`
-    /// coordinates each, `d ≥ 1`), `xs` as many rows of the base values (the registry's
-    /// length each); each row's result is appended to `mapped`. The same values as
-    /// `point_on_base` row by row: the inputs go column by column (a distribution's kind
-    /// is matched once per column, `Distribution::quantile_each`), then each row's
-    /// derived parameters.
+    /// [`Study::point`] for a run of rows: `us` holds the rows' unit points (`d`
+    /// coordinates each), `xs` as many parameter rows (the registry's length each) that
+    /// hold the base values in every parameter that is neither varied nor derived (the
+    /// others are written whatever they held); each row's result is appended to `mapped`.
+    /// The same values as `point` row by row: the inputs go column by column (a
+    /// distribution's kind is matched once per column, `Distribution::quantile_each`),
+    /// then each row's derived parameters.
     pub fn points_on_base(
         &self,
         us: &[f64],
@@ -174,12 +178,7 @@ impl Study {
                 None => inp.dist.quantile_each(cells),
             }
         }
-        mapped.extend(xs.chunks_exact_mut(np).map(|x| {
-            for dp in &self.derived {
-                x[dp.param] = dp.eval(self.registry, x)?;
-            }
-            Ok(())
-        }));
+        mapped.extend(xs.chunks_exact_mut(np).map(|x| self.derive(x)));
     }
 
     /// The parameters that can differ from their base value in a row, ascending registry
